@@ -1,0 +1,36 @@
+# Two entry points for a fresh machine (see README "Quick start"): `make sim` and `make test`.
+# Both create the virtual environment at .venv and reuse it while pyproject.toml is unchanged.
+
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+PYTEST_ARGS ?=
+
+.PHONY: setup sim test lint docs clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "Python 3.11 or newer is needed, found " + sys.version.split()[0] + " (set PYTHON=/path/to/python3.11)")'
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet --editable '.[dev]'
+	@touch $(STAMP)
+
+# The main job. Until `ease sim` lands (its issue), this is the fullest command that exists.
+sim: $(STAMP)
+	$(BIN)/ease topics
+
+# The whole test suite. pytest's exit code 5 (nothing collected) is not a failure.
+test: $(STAMP)
+	$(BIN)/python -m pytest $(PYTEST_ARGS); rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+docs: $(STAMP)
+	$(BIN)/python -m firmware_bridge.bus.describe > docs/topics.md
+
+clean:
+	rm -rf $(VENV) build *.egg-info

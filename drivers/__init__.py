@@ -1,0 +1,1 @@
+"""Robot drivers, one package per robot."""

@@ -1,0 +1,1 @@
+"""LoCoBot drivers: Kobuki or CANopen base, Dynamixel arm and pan/tilt, camera (their issue)."""

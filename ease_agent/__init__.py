@@ -1,0 +1,1 @@
+"""The EASE agent: perception, events, control and the real-time runtime (their issues)."""

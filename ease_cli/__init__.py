@@ -1,0 +1,1 @@
+"""The `ease` command line."""

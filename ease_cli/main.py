@@ -1,0 +1,101 @@
+"""`ease`: one entry point, one subcommand per job; each long-running node is its own process."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from types import ModuleType
+
+from ease_cli.commands import echo, topics
+from ease_cli.options import (
+    BusOptions,
+    UsageError,
+    add_common_options,
+    bus_options,
+    configure_logging,
+    load_config,
+)
+from firmware_bridge.bus.profiles import ProfileError
+
+#: Exit status of a subcommand whose issue has not landed yet.
+EXIT_NOT_AVAILABLE = 3
+
+
+@dataclass(frozen=True)
+class Subcommand:
+    name: str
+    help: str
+    module: ModuleType | None = None
+    #: For a subcommand that does not exist yet: the issue that brings it.
+    arrives_with: str = ""
+
+
+SUBCOMMANDS = (
+    Subcommand("sim", "run the twin and the agent together: an episode, recorded and scored",
+               arrives_with="the control and runtime issue (#7)"),
+    Subcommand("drive", "start the LoCoBot drivers on the robot",
+               arrives_with="the drivers issue (#4)"),
+    Subcommand("agent", "run the EASE agent against whatever publishes the topics",
+               arrives_with="the control and runtime issue (#7)"),
+    Subcommand("twin", "run the pybullet digital twin alone",
+               arrives_with="the twin issue (#5)"),
+    Subcommand("train", "learn the policy in the twin",
+               arrives_with="the control and runtime issue (#7)"),
+    Subcommand("eval", "score policies against the paper's metrics and baselines",
+               arrives_with="the evaluation issue (#8)"),
+    Subcommand("record", "record the bus to MCAP", arrives_with="the recording issue (#9)"),
+    Subcommand("replay", "play a recording back onto the bus",
+               arrives_with="the recording issue (#9)"),
+    Subcommand("review", "open a session in Rerun", arrives_with="the recording issue (#9)"),
+    Subcommand("topics", "print the topic registry", module=topics),
+    Subcommand("echo", "print the messages of one topic", module=echo),
+    Subcommand("bench", "run the benchmark suite", arrives_with="the benchmarks issue (#11)"),
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ease",
+        description="LoCoBot driver stack, digital twin and EASE agent over Eclipse Zenoh.",
+    )
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for sub in SUBCOMMANDS:
+        help_text = sub.help if sub.module else f"{sub.help} (not available yet)"
+        sub_parser = commands.add_parser(sub.name, help=help_text, description=help_text)
+        if sub.module is not None:
+            sub.module.add_arguments(sub_parser)
+        add_common_options(sub_parser)
+    return parser
+
+
+def _run(args: argparse.Namespace) -> int:
+    sub = next(s for s in SUBCOMMANDS if s.name == args.command)
+    if sub.module is None:
+        print(f"ease {sub.name}: not available yet; it arrives with {sub.arrives_with}.",
+              file=sys.stderr)
+        return EXIT_NOT_AVAILABLE
+    config = load_config(args.config)
+    configure_logging(args, config)
+    bus: BusOptions = bus_options(args, config)
+    handler: Callable[[argparse.Namespace, BusOptions], int] = sub.module.run
+    return handler(args, bus)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    # SIGTERM ends a node the way Ctrl-C does, so it leaves the bus cleanly.
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    try:
+        return _run(args)
+    except (UsageError, ProfileError) as exc:
+        print(f"ease {args.command}: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

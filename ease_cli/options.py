@@ -1,0 +1,73 @@
+"""Options every `ease` subcommand shares, from the command line over a TOML config file."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from firmware_bridge.bus.profiles import PROFILES, SessionProfile, profile_by_name
+from firmware_bridge.bus.topics import DEFAULT_ROBOT, validate_robot_name
+
+
+class UsageError(Exception):
+    """A mistake the user can fix; printed without a traceback, exit status 2."""
+
+
+@dataclass(frozen=True)
+class BusOptions:
+    robot: str = DEFAULT_ROBOT
+    profile: str = "local"
+    #: Rendezvous port of the local profile (None: $EASE_ZENOH_PORT, then 7447).
+    port: int | None = None
+    lease_ms: int | None = None
+
+    def session_profile(self) -> SessionProfile:
+        return profile_by_name(self.profile, port=self.port, lease_ms=self.lease_ms)
+
+
+def add_common_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("common options")
+    # Defaults are None so that a value from --config is only overridden when given here.
+    group.add_argument("--robot", help=f"robot name, the first chunk of every key (default {DEFAULT_ROBOT})")
+    group.add_argument("--profile", choices=PROFILES, help="session profile (default local)")
+    group.add_argument("--port", type=int, help="rendezvous port of the local profile (default 7447)")
+    group.add_argument("--config", type=Path, help="TOML config file; its [bus] table sets the above")
+    group.add_argument("--log-level", default=None,
+                       choices=["debug", "info", "warning", "error"], help="default warning")
+
+
+def load_config(path: Path | None) -> dict[str, Any]:
+    if path is None:
+        return {}
+    try:
+        with path.open("rb") as file:
+            return tomllib.load(file)
+    except FileNotFoundError:
+        raise UsageError(f"config file {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"config file {path} is not valid TOML: {exc}") from None
+
+
+def bus_options(args: argparse.Namespace, config: dict[str, Any]) -> BusOptions:
+    table = config.get("bus", {})
+    known = {f.name for f in fields(BusOptions)}
+    unknown = set(table) - known
+    if unknown:
+        raise UsageError(f"unknown key(s) in [bus]: {', '.join(sorted(unknown))}; "
+                         f"known: {', '.join(sorted(known))}")
+    values = {**table, **{k: getattr(args, k) for k in known if getattr(args, k, None) is not None}}
+    options = BusOptions(**values)
+    try:
+        validate_robot_name(options.robot)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    return options
+
+
+def configure_logging(args: argparse.Namespace, config: dict[str, Any]) -> None:
+    level = args.log_level or config.get("log_level", "warning")
+    logging.basicConfig(level=level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")

@@ -1,0 +1,1 @@
+"""The layer every process shares: links, device protocols and the Zenoh bus contract."""

@@ -1,0 +1,1 @@
+"""The Zenoh bus contract: topic registry, typed messages, session profiles, node helper."""

@@ -1,0 +1,237 @@
+"""Camera images as Foxglove's well-known protobuf schemas, so recordings open in Foxglove
+and convert to Rerun.
+
+Foxglove's image messages carry a timestamp but no sequence number. We append one as protobuf
+field 2000 (`uint64`, a number far above Foxglove's own fields): the wire format stays a valid
+`foxglove.RawImage` / `foxglove.CompressedImage`, whose readers skip unknown fields, while our
+decoder reads it back, so `decode(encode(m)) == m` holds for images as for every other message.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from dataclasses import dataclass
+from typing import ClassVar, Self
+
+import numpy as np
+from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage as _PbCompressedImage
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage as _PbRawImage
+from google.protobuf import descriptor_pb2, message
+from google.protobuf.unknown_fields import UnknownFieldSet
+
+from firmware_bridge.bus.errors import InvalidMessageError
+from firmware_bridge.bus.messages.json_codec import Header
+
+SEQUENCE_FIELD_NUMBER = 2000
+_SEQUENCE_TAG = bytes([0x80, 0x7D])  # varint of (2000 << 3) | wire type 0
+_MAX_DIMENSION = 8192
+
+#: Bytes per pixel of each raw encoding we accept, with the numpy layout it maps to.
+RAW_ENCODINGS: dict[str, tuple[int, np.dtype, int]] = {
+    "rgb8": (3, np.dtype(np.uint8), 3),
+    "bgr8": (3, np.dtype(np.uint8), 3),
+    "rgba8": (4, np.dtype(np.uint8), 4),
+    "bgra8": (4, np.dtype(np.uint8), 4),
+    "mono8": (1, np.dtype(np.uint8), 1),
+    "mono16": (2, np.dtype("<u2"), 1),
+    "16UC1": (2, np.dtype("<u2"), 1),
+    "32FC1": (4, np.dtype("<f4"), 1),
+}
+COMPRESSED_FORMATS = {"jpeg": b"\xff\xd8\xff", "png": b"\x89PNG\r\n\x1a\n"}
+
+
+def _varint(value: int) -> bytes:
+    out = bytearray()
+    while True:
+        byte = value & 0x7F
+        value >>= 7
+        if value:
+            out.append(byte | 0x80)
+        else:
+            out.append(byte)
+            return bytes(out)
+
+
+def _file_descriptor_set(pb_class: type[message.Message]) -> bytes:
+    """The FileDescriptorSet MCAP stores as a protobuf channel's schema (with dependencies)."""
+    files: dict[str, descriptor_pb2.FileDescriptorProto] = {}
+
+    def add(file_descriptor) -> None:  # type: ignore[no-untyped-def]
+        if file_descriptor.name in files:
+            return
+        for dependency in file_descriptor.dependencies:
+            add(dependency)
+        proto = descriptor_pb2.FileDescriptorProto()
+        file_descriptor.CopyToProto(proto)
+        files[file_descriptor.name] = proto
+
+    add(pb_class.DESCRIPTOR.file)
+    return descriptor_pb2.FileDescriptorSet(file=list(files.values())).SerializeToString()
+
+
+class ProtobufImage:
+    """Shared encode/decode for both image messages (subclasses are frozen dataclasses)."""
+
+    ENCODING: ClassVar[str] = "protobuf"
+    SCHEMA_ENCODING: ClassVar[str] = "protobuf"
+    SCHEMA_NAME: ClassVar[str]
+    MAX_BYTES: ClassVar[int]
+    _PB: ClassVar[type[message.Message]]
+
+    header: Header
+    frame_id: str
+
+    @classmethod
+    @functools.cache
+    def schema_bytes(cls) -> bytes:
+        return _file_descriptor_set(cls._PB)
+
+    def with_header(self, header: Header) -> Self:
+        return dataclasses.replace(self, header=header)  # type: ignore[type-var]
+
+    def _check(self, where: str) -> None:
+        raise NotImplementedError
+
+    def _fill(self, pb: message.Message) -> None:
+        raise NotImplementedError
+
+    @classmethod
+    def _from_pb(cls, pb: message.Message, header: Header) -> Self:
+        raise NotImplementedError
+
+    def encode(self, topic: str | None = None) -> bytes:
+        where = topic or self.SCHEMA_NAME
+        self._check(where)
+        if self.header.stamp_ns < 0 or self.header.seq < 0:
+            raise InvalidMessageError(where, "header stamp and seq must not be negative")
+        pb = self._PB()
+        pb.timestamp.FromNanoseconds(self.header.stamp_ns)
+        pb.frame_id = self.frame_id
+        self._fill(pb)
+        return pb.SerializeToString() + _SEQUENCE_TAG + _varint(self.header.seq)
+
+    @classmethod
+    def decode(cls, payload: bytes | bytearray | memoryview, topic: str | None = None) -> Self:
+        where = topic or cls.SCHEMA_NAME
+        if len(payload) > cls.MAX_BYTES:
+            raise InvalidMessageError(
+                where, f"payload of {len(payload)} bytes exceeds the {cls.MAX_BYTES}-byte limit"
+            )
+        try:
+            pb = cls._PB.FromString(bytes(payload))
+        except message.DecodeError as exc:
+            raise InvalidMessageError(where, f"not a valid {cls.SCHEMA_NAME} ({exc})") from None
+        seq = 0
+        for field in UnknownFieldSet(pb):
+            if field.field_number == SEQUENCE_FIELD_NUMBER and field.wire_type == 0:
+                seq = field.data
+        if not pb.HasField("timestamp"):
+            raise InvalidMessageError(where, "image has no timestamp")
+        stamp_ns = pb.timestamp.seconds * 1_000_000_000 + pb.timestamp.nanos
+        if stamp_ns < 0 or not 0 <= pb.timestamp.nanos < 1_000_000_000:
+            raise InvalidMessageError(where, "image timestamp is out of range")
+        image = cls._from_pb(pb, Header(stamp_ns=stamp_ns, seq=seq))
+        image._check(where)
+        return image
+
+
+@dataclass(frozen=True, kw_only=True)
+class RawImage(ProtobufImage):
+    """An uncompressed image (foxglove.RawImage); `data` is rows of `step` bytes."""
+
+    SCHEMA_NAME = "foxglove.RawImage"
+    MAX_BYTES = 64 * 1024 * 1024
+    _PB = _PbRawImage
+
+    header: Header = Header()
+    frame_id: str = "camera_color_optical_frame"
+    width: int
+    height: int
+    encoding: str = "rgb8"
+    step: int = 0  # 0 means tightly packed: width * bytes per pixel
+    data: bytes
+
+    def __post_init__(self) -> None:
+        if self.step == 0 and self.encoding in RAW_ENCODINGS:
+            object.__setattr__(self, "step", self.width * RAW_ENCODINGS[self.encoding][0])
+
+    @classmethod
+    def from_array(
+        cls, array: np.ndarray, encoding: str = "rgb8", **kwargs: object
+    ) -> RawImage:
+        """Wrap an H x W (x C) array; the array is copied once into bytes."""
+        if encoding not in RAW_ENCODINGS:
+            raise ValueError(f"unsupported encoding {encoding!r}; use one of {sorted(RAW_ENCODINGS)}")
+        _, dtype, channels = RAW_ENCODINGS[encoding]
+        if array.dtype != dtype or array.ndim not in (2, 3):
+            raise ValueError(f"{encoding} needs a 2-D or 3-D {dtype} array, got {array.dtype} {array.shape}")
+        if (array.shape[2] if array.ndim == 3 else 1) != channels:
+            raise ValueError(f"{encoding} needs {channels} channel(s), got shape {array.shape}")
+        height, width = array.shape[:2]
+        return cls(width=width, height=height, encoding=encoding,
+                   data=np.ascontiguousarray(array).tobytes(), **kwargs)  # type: ignore[arg-type]
+
+    def to_array(self) -> np.ndarray:
+        """A read-only view of the pixels as H x W (x C), without copying."""
+        bytes_per_pixel, dtype, channels = RAW_ENCODINGS[self.encoding]
+        rows = np.frombuffer(self.data, dtype=np.uint8).reshape(self.height, self.step)
+        pixels = rows[:, : self.width * bytes_per_pixel].view(dtype)
+        shape = (self.height, self.width, channels) if channels > 1 else (self.height, self.width)
+        return pixels.reshape(shape)
+
+    def _check(self, where: str) -> None:
+        if self.encoding not in RAW_ENCODINGS:
+            raise InvalidMessageError(
+                where, f"unsupported encoding {self.encoding!r}; expected one of {sorted(RAW_ENCODINGS)}"
+            )
+        if not (0 < self.width <= _MAX_DIMENSION and 0 < self.height <= _MAX_DIMENSION):
+            raise InvalidMessageError(where, f"image size {self.width}x{self.height} is out of range")
+        row = self.width * RAW_ENCODINGS[self.encoding][0]
+        if self.step < row:
+            raise InvalidMessageError(where, f"step {self.step} is shorter than a row ({row} bytes)")
+        if len(self.data) != self.step * self.height:
+            raise InvalidMessageError(
+                where,
+                f"{len(self.data)} data bytes, expected step x height = {self.step * self.height} "
+                "(truncated or padded)",
+            )
+
+    def _fill(self, pb: message.Message) -> None:
+        pb.width, pb.height, pb.encoding, pb.step = self.width, self.height, self.encoding, self.step
+        pb.data = self.data
+
+    @classmethod
+    def _from_pb(cls, pb: message.Message, header: Header) -> RawImage:
+        return cls(header=header, frame_id=pb.frame_id, width=pb.width, height=pb.height,
+                   encoding=pb.encoding, step=pb.step, data=pb.data)
+
+
+@dataclass(frozen=True, kw_only=True)
+class CompressedImage(ProtobufImage):
+    """A JPEG or PNG image (foxglove.CompressedImage)."""
+
+    SCHEMA_NAME = "foxglove.CompressedImage"
+    MAX_BYTES = 16 * 1024 * 1024
+    _PB = _PbCompressedImage
+
+    header: Header = Header()
+    frame_id: str = "camera_color_optical_frame"
+    format: str = "jpeg"
+    data: bytes
+
+    def _check(self, where: str) -> None:
+        magic = COMPRESSED_FORMATS.get(self.format)
+        if magic is None:
+            raise InvalidMessageError(
+                where, f"unsupported format {self.format!r}; expected one of {sorted(COMPRESSED_FORMATS)}"
+            )
+        if not self.data.startswith(magic):
+            raise InvalidMessageError(where, f"data does not start like a {self.format} file")
+
+    def _fill(self, pb: message.Message) -> None:
+        pb.format, pb.data = self.format, self.data
+
+    @classmethod
+    def _from_pb(cls, pb: message.Message, header: Header) -> CompressedImage:
+        return cls(header=header, frame_id=pb.frame_id, format=pb.format, data=pb.data)

@@ -1,0 +1,1 @@
+"""The pybullet digital twin of the LoCoBot (its issue)."""

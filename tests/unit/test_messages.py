@@ -1,0 +1,237 @@
+"""Every message type round-trips, and anything else is refused with the one specific error."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from samples import gradient_image, sample_messages, without_header
+
+from firmware_bridge.bus import topics
+from firmware_bridge.bus.errors import InvalidMessageError
+from firmware_bridge.bus.messages import (
+    BaseStatus,
+    CompressedImage,
+    Header,
+    JointStates,
+    Odometry,
+    RawImage,
+    VelocityCommand,
+)
+from firmware_bridge.bus.topics import Topic
+
+SAMPLES = sample_messages()
+JSON_TOPICS = [t for t in Topic if topics.spec(t).encoding == "json"]
+
+
+@pytest.mark.parametrize("topic", list(Topic), ids=str)
+def test_every_message_round_trips_through_its_topic(topic: Topic) -> None:
+    spec = topics.spec(topic)
+    message = SAMPLES[topic]
+    decoded = spec.decode(spec.encode(message))
+    assert decoded == message
+    assert decoded.header == Header(stamp_ns=1_700_000_000_123_456_789, seq=42)
+
+
+def test_a_sample_exists_for_every_topic() -> None:
+    assert set(SAMPLES) == set(Topic)
+
+
+def test_raw_image_pixels_survive_and_view_back_as_an_array() -> None:
+    pixels = gradient_image(30, 40)
+    image = RawImage.decode(RawImage.from_array(pixels).encode())
+    assert image.step == 40 * 3
+    np.testing.assert_array_equal(image.to_array(), pixels)
+
+
+def test_image_sequence_number_survives_as_an_unknown_field_for_foxglove_readers() -> None:
+    from foxglove_schemas_protobuf.RawImage_pb2 import RawImage as FoxgloveRawImage
+
+    image = RawImage.from_array(gradient_image(), header=Header(stamp_ns=5_000_000_123, seq=987654))
+    payload = image.encode()
+    plain = FoxgloveRawImage.FromString(payload)  # what Foxglove or Rerun would read
+    assert (plain.width, plain.height, plain.encoding) == (64, 48, "rgb8")
+    assert plain.timestamp.seconds == 5 and plain.timestamp.nanos == 123
+    assert RawImage.decode(payload).header.seq == 987654
+
+
+@pytest.mark.parametrize("topic", list(Topic), ids=str)
+def test_truncated_payload_is_refused(topic: Topic) -> None:
+    spec = topics.spec(topic)
+    payload = spec.encode(SAMPLES[topic])
+    with pytest.raises(InvalidMessageError) as info:
+        spec.decode(payload[: len(payload) // 2])
+    assert info.value.topic == topic.value
+
+
+@pytest.mark.parametrize("topic", list(Topic), ids=str)
+def test_oversized_payload_is_refused_before_parsing(topic: Topic) -> None:
+    spec = topics.spec(topic)
+    with pytest.raises(InvalidMessageError, match="exceeds"):
+        spec.decode(b"{" * (spec.payload_limit + 1))
+
+
+@pytest.mark.parametrize("topic", JSON_TOPICS, ids=str)
+def test_payload_of_another_topic_is_refused(topic: Topic) -> None:
+    spec = topics.spec(topic)
+    for other in JSON_TOPICS:
+        if topics.spec(other).message is spec.message:
+            continue
+        with pytest.raises(InvalidMessageError, match="does not match"):
+            spec.decode(topics.spec(other).encode(SAMPLES[other]))
+
+
+def _number_paths(document: object, path: tuple = ()) -> list[tuple]:
+    if isinstance(document, (int, float)) and not isinstance(document, bool):
+        return [path]
+    if isinstance(document, dict):
+        return [p for k, v in document.items() for p in _number_paths(v, (*path, k))]
+    if isinstance(document, list):
+        return [p for i, v in enumerate(document) for p in _number_paths(v, (*path, i))]
+    return []
+
+
+def _set(document: dict, path: tuple, value: object) -> None:
+    for step in path[:-1]:
+        document = document[step]
+    document[path[-1]] = value
+
+
+@pytest.mark.parametrize("topic", JSON_TOPICS, ids=str)
+@pytest.mark.parametrize("token", ["NaN", "Infinity", "-Infinity", "1e400"])
+def test_non_finite_number_in_any_field_is_refused(topic: Topic, token: str) -> None:
+    spec = topics.spec(topic)
+    document = json.loads(spec.encode(SAMPLES[topic]))
+    paths = _number_paths(document)
+    assert paths, f"{topic} sample has no number"
+    for path in paths:
+        mutated = json.loads(json.dumps(document))
+        _set(mutated, path, "@@")
+        payload = json.dumps(mutated).replace('"@@"', token).encode()
+        with pytest.raises(InvalidMessageError, match="non-finite|overflows"):
+            spec.decode(payload)
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+def test_non_finite_command_cannot_be_encoded(value: float) -> None:
+    with pytest.raises(InvalidMessageError, match="linear_x"):
+        topics.spec(Topic.BASE_CMD_VEL).encode(VelocityCommand(linear_x=value, angular_z=0.0))
+
+
+def test_wrong_python_type_is_refused_at_encode() -> None:
+    bad = Odometry(x="far", y=0.0, theta=0.0, linear_x=0.0, angular_z=0.0)  # type: ignore[arg-type]
+    with pytest.raises(InvalidMessageError, match="x"):
+        bad.encode("base/odometry")
+
+
+def test_wrong_message_class_for_topic_is_refused() -> None:
+    with pytest.raises(InvalidMessageError, match="expects VelocityCommand"):
+        topics.spec(Topic.BASE_CMD_VEL).encode(SAMPLES[Topic.BASE_ODOMETRY])
+
+
+def test_misaligned_joint_arrays_are_refused_on_decode() -> None:
+    document = json.loads(SAMPLES[Topic.ARM_JOINT_STATES].encode())
+    document["positions"] = document["positions"][:2]
+    with pytest.raises(InvalidMessageError, match="joint names"):
+        JointStates.decode(json.dumps(document).encode())
+
+
+def test_raw_image_with_inconsistent_size_is_refused() -> None:
+    image = RawImage.from_array(gradient_image())
+    bad = dataclasses.replace(image, height=image.height + 1)
+    with pytest.raises(InvalidMessageError, match="data bytes"):
+        RawImage.decode(_encode_unchecked(bad))
+
+
+def _encode_unchecked(image: RawImage) -> bytes:
+    from foxglove_schemas_protobuf.RawImage_pb2 import RawImage as FoxgloveRawImage
+
+    pb = FoxgloveRawImage(width=image.width, height=image.height, encoding=image.encoding,
+                          step=image.step, data=image.data, frame_id=image.frame_id)
+    pb.timestamp.FromNanoseconds(1)
+    return pb.SerializeToString()
+
+
+def test_compressed_image_must_look_like_its_format() -> None:
+    with pytest.raises(InvalidMessageError, match="jpeg"):
+        CompressedImage(data=b"GIF89a....", format="jpeg").encode()
+
+
+def test_status_counters_default_is_not_shared() -> None:
+    a, b = BaseStatus(link="alive"), BaseStatus(link="alive")  # type: ignore[arg-type]
+    a.counters["x"] = 1
+    assert b.counters == {}
+
+
+def test_every_json_schema_is_a_valid_draft_2020_12_schema() -> None:
+    import jsonschema
+
+    for topic in JSON_TOPICS:
+        schema = topics.spec(topic).message.json_schema()
+        jsonschema.Draft202012Validator.check_schema(schema)
+        assert schema["title"] == topics.spec(topic).schema_name
+        assert schema["additionalProperties"] is False
+
+
+# Property tests: arbitrary bytes, and valid payloads with random damage, either decode to a
+# message that re-encodes to an equal message, or raise InvalidMessageError. Nothing else.
+
+def _decodes_or_refuses(topic: Topic, payload: bytes) -> None:
+    spec = topics.spec(topic)
+    try:
+        message = spec.decode(payload)
+    except InvalidMessageError as error:
+        assert error.topic == topic.value
+        return
+    assert spec.decode(spec.encode(message)) == message
+
+
+PROPERTY = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+@PROPERTY
+@given(topic=st.sampled_from(list(Topic)), payload=st.binary(max_size=512))
+def test_random_bytes_decode_or_raise_the_specific_error(topic: Topic, payload: bytes) -> None:
+    _decodes_or_refuses(topic, payload)
+
+
+@PROPERTY
+@given(topic=st.sampled_from(list(Topic)), data=st.data())
+def test_mutated_payloads_decode_or_raise_the_specific_error(topic: Topic, data: st.DataObject) -> None:
+    payload = bytearray(topics.spec(topic).encode(SAMPLES[topic]))
+    for _ in range(data.draw(st.integers(1, 4))):
+        position = data.draw(st.integers(0, len(payload) - 1))
+        action = data.draw(st.sampled_from(["flip", "delete", "insert", "truncate"]))
+        if action == "flip":
+            payload[position] ^= data.draw(st.integers(1, 255))
+        elif action == "delete":
+            del payload[position]
+        elif action == "insert":
+            payload.insert(position, data.draw(st.integers(0, 255)))
+        else:
+            del payload[position:]
+        if not payload:
+            break
+    _decodes_or_refuses(topic, bytes(payload))
+
+
+@PROPERTY
+@given(
+    linear=st.floats(allow_nan=False, allow_infinity=False),
+    angular=st.floats(allow_nan=False, allow_infinity=False),
+    seq=st.integers(0, 2**63), source=st.text(max_size=64),
+)
+def test_any_finite_command_round_trips(linear: float, angular: float, seq: int, source: str) -> None:
+    message = VelocityCommand(header=Header(stamp_ns=seq, seq=seq), linear_x=linear,
+                              angular_z=angular, source=source)
+    assert VelocityCommand.decode(message.encode()) == message
+
+
+def test_header_is_part_of_equality() -> None:
+    message = SAMPLES[Topic.BASE_CMD_VEL]
+    assert without_header(message) != message

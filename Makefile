@@ -22,8 +22,9 @@ $(STAMP): pyproject.toml
 sim: $(STAMP)
 	$(BIN)/ease topics
 
-# The whole test suite. pytest's exit code 5 (nothing collected) is not a failure.
+# Lint, then the whole test suite. pytest's exit code 5 (nothing collected) is not a failure.
 test: $(STAMP)
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest $(PYTEST_ARGS); rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
 
 lint: $(STAMP)

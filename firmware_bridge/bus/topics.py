@@ -31,7 +31,7 @@ from firmware_bridge.bus.messages import (
     RawImage,
     VelocityCommand,
 )
-from firmware_bridge.bus.qos import QoS, Congestion, Priority
+from firmware_bridge.bus.qos import Congestion, Priority, QoS
 
 DEFAULT_ROBOT = "locobot"
 _ROBOT_NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")

@@ -3,6 +3,9 @@
     peer.py publish   --port P [--robot R] [--topics a,b] [--rate HZ] [--duration S]
     peer.py subscribe --port P [--robot R] [--topics a,b] [--duration S] [--until-all]
     peer.py node      --port P --name NAME      (declares a liveliness token, then waits)
+    peer.py flood     --port P [--duration S] [--close-timeout S]
+                      (publishes e-stops, which block when a peer is frozen, then closes and
+                       prints how the close went)
 
 `subscribe` prints one JSON line per message: topic, seq, age, and whether it equals the
 sample (header aside). Everything runs in this one process, opened fresh (never forked).
@@ -58,15 +61,31 @@ def subscribe(node: Node, args: argparse.Namespace) -> None:
             seen.add(topic)
             print(json.dumps({
                 "topic": topic.value,
+                "key": item.key,
                 "seq": item.message.header.seq,
                 "age_s": item.age_s,
                 "equal": without_header(item.message) == without_header(samples[topic]),
             }), flush=True)
 
 
+def flood(node: Node, args: argparse.Namespace) -> None:
+    publisher = node.publisher(Topic.SAFETY_ESTOP)
+    message = sample_messages()[Topic.SAFETY_ESTOP]
+    print("ready", flush=True)
+    deadline = time.monotonic() + args.duration
+    sent = 0
+    while time.monotonic() < deadline:
+        publisher.publish(message)
+        sent += 1
+    started = time.monotonic()
+    clean = node.close(timeout=args.close_timeout)
+    print(json.dumps({"sent": sent, "clean": clean, "close_s": time.monotonic() - started}),
+          flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("mode", choices=["publish", "subscribe", "node"])
+    parser.add_argument("mode", choices=["publish", "subscribe", "node", "flood"])
     parser.add_argument("--port", type=int, required=True)
     parser.add_argument("--robot", default="locobot")
     parser.add_argument("--name", default="peer")
@@ -74,6 +93,7 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=20.0)
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--until-all", action="store_true")
+    parser.add_argument("--close-timeout", type=float, default=1.0)
     args = parser.parse_args()
     profile = SessionProfile(rendezvous_port=args.port)
     with Node(args.name, robot=args.robot, profile=profile) as node:
@@ -81,6 +101,8 @@ def main() -> None:
             publish(node, args)
         elif args.mode == "subscribe":
             subscribe(node, args)
+        elif args.mode == "flood":
+            flood(node, args)
         else:
             print("ready", flush=True)
             time.sleep(args.duration)

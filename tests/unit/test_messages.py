@@ -235,3 +235,19 @@ def test_any_finite_command_round_trips(linear: float, angular: float, seq: int,
 def test_header_is_part_of_equality() -> None:
     message = SAMPLES[Topic.BASE_CMD_VEL]
     assert without_header(message) != message
+
+
+@pytest.mark.parametrize("topic", [Topic.CAMERA_COLOR, Topic.CAMERA_COLOR_JPEG], ids=str)
+@pytest.mark.parametrize("stamp_ns", [0, 1, 999_999_999, 1_700_000_000_123_456_789])
+def test_hand_written_image_encoding_matches_protobufs_own(topic: Topic, stamp_ns: int) -> None:
+    from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage as PbCompressed
+    from foxglove_schemas_protobuf.RawImage_pb2 import RawImage as PbRaw
+
+    message = SAMPLES[topic].with_header(Header(stamp_ns=stamp_ns, seq=0))
+    if isinstance(message, RawImage):
+        pb = PbRaw(width=message.width, height=message.height, encoding=message.encoding,
+                   step=message.step, data=message.data, frame_id=message.frame_id)
+    else:
+        pb = PbCompressed(data=message.data, format=message.format, frame_id=message.frame_id)
+    pb.timestamp.FromNanoseconds(stamp_ns)
+    assert message.encode() == pb.SerializeToString() + b"\x80\x7d\x00"

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import struct
 from dataclasses import dataclass
 from typing import ClassVar, Self
 
@@ -53,6 +54,32 @@ def _varint(value: int) -> bytes:
             return bytes(out)
 
 
+def _key(field_number: int, wire_type: int) -> bytes:
+    return _varint((field_number << 3) | wire_type)
+
+
+def _varint_field(field_number: int, value: int) -> bytes:
+    # proto3 leaves zero scalars out, and so do we, so the bytes match protobuf's own.
+    return _key(field_number, 0) + _varint(value) if value else b""
+
+
+def _fixed32_field(field_number: int, value: int) -> bytes:
+    # foxglove.RawImage declares width, height and step as fixed32.
+    return _key(field_number, 5) + struct.pack("<I", value) if value else b""
+
+
+def _bytes_field(field_number: int, value: bytes, *, keep_empty: bool = False) -> bytes:
+    if not value and not keep_empty:
+        return b""
+    return _key(field_number, 2) + _varint(len(value)) + value
+
+
+def _timestamp_field(field_number: int, stamp_ns: int) -> bytes:
+    seconds, nanos = divmod(stamp_ns, 1_000_000_000)
+    body = _varint_field(1, seconds) + _varint_field(2, nanos)
+    return _bytes_field(field_number, body, keep_empty=True)
+
+
 def _file_descriptor_set(pb_class: type[message.Message]) -> bytes:
     """The FileDescriptorSet MCAP stores as a protobuf channel's schema (with dependencies)."""
     files: dict[str, descriptor_pb2.FileDescriptorProto] = {}
@@ -93,7 +120,8 @@ class ProtobufImage:
     def _check(self, where: str) -> None:
         raise NotImplementedError
 
-    def _fill(self, pb: message.Message) -> None:
+    def _fields(self) -> list[bytes]:
+        """The message's own protobuf fields, encoded, in field-number order."""
         raise NotImplementedError
 
     @classmethod
@@ -105,11 +133,10 @@ class ProtobufImage:
         self._check(where)
         if self.header.stamp_ns < 0 or self.header.seq < 0:
             raise InvalidMessageError(where, "header stamp and seq must not be negative")
-        pb = self._PB()
-        pb.timestamp.FromNanoseconds(self.header.stamp_ns)
-        pb.frame_id = self.frame_id
-        self._fill(pb)
-        return pb.SerializeToString() + _SEQUENCE_TAG + _varint(self.header.seq)
+        # Written by hand rather than through protobuf: building a fresh protobuf message
+        # around a camera frame cost 130-190 us here against about 15 us for one join, and
+        # tests check the bytes equal protobuf's own serialisation.
+        return b"".join((*self._fields(), _SEQUENCE_TAG, _varint(self.header.seq)))
 
     @classmethod
     def decode(cls, payload: bytes | bytearray | memoryview, topic: str | None = None) -> Self:
@@ -197,9 +224,16 @@ class RawImage(ProtobufImage):
                 "(truncated or padded)",
             )
 
-    def _fill(self, pb: message.Message) -> None:
-        pb.width, pb.height, pb.encoding, pb.step = self.width, self.height, self.encoding, self.step
-        pb.data = self.data
+    def _fields(self) -> list[bytes]:
+        return [
+            _timestamp_field(1, self.header.stamp_ns),
+            _fixed32_field(2, self.width),
+            _fixed32_field(3, self.height),
+            _bytes_field(4, self.encoding.encode()),
+            _fixed32_field(5, self.step),
+            _bytes_field(6, self.data),
+            _bytes_field(7, self.frame_id.encode()),
+        ]
 
     @classmethod
     def _from_pb(cls, pb: message.Message, header: Header) -> RawImage:
@@ -229,8 +263,13 @@ class CompressedImage(ProtobufImage):
         if not self.data.startswith(magic):
             raise InvalidMessageError(where, f"data does not start like a {self.format} file")
 
-    def _fill(self, pb: message.Message) -> None:
-        pb.format, pb.data = self.format, self.data
+    def _fields(self) -> list[bytes]:
+        return [
+            _timestamp_field(1, self.header.stamp_ns),
+            _bytes_field(2, self.data),
+            _bytes_field(3, self.format.encode()),
+            _bytes_field(4, self.frame_id.encode()),
+        ]
 
     @classmethod
     def _from_pb(cls, pb: message.Message, header: Header) -> CompressedImage:

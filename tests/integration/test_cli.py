@@ -1,0 +1,127 @@
+"""The `ease` command as a user runs it: its own process, real traffic on a private port."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from samples import sample_messages
+
+from ease_cli.main import EXIT_NOT_AVAILABLE, SUBCOMMANDS
+from firmware_bridge.bus.describe import registry_as_dicts
+from firmware_bridge.bus.topics import Topic
+
+pytestmark = pytest.mark.integration
+EASE = str(Path(sys.executable).parent / "ease")
+
+
+def ease(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([EASE, *args], capture_output=True, text=True, timeout=timeout,
+                          env=os.environ.copy())
+
+
+def test_help_lists_every_subcommand() -> None:
+    result = ease("--help")
+    assert result.returncode == 0
+    for name in ["sim", "drive", "agent", "twin", "train", "eval", "record", "replay", "review",
+                 "topics", "echo", "bench"]:
+        assert re.search(rf"^\s+{name}\s", result.stdout, re.MULTILINE), name
+
+
+@pytest.mark.parametrize("name", [s.name for s in SUBCOMMANDS if s.module is None])
+def test_subcommand_not_landed_yet_says_so_and_fails(name: str) -> None:
+    result = ease(name)
+    assert result.returncode == EXIT_NOT_AVAILABLE
+    assert "not available yet" in result.stderr and "issue" in result.stderr
+
+
+def test_topics_json_is_the_registry() -> None:
+    result = ease("topics", "--json", "--robot", "r2")
+    assert result.returncode == 0
+    assert json.loads(result.stdout) == registry_as_dicts("r2")
+
+
+def test_topics_table_has_a_row_per_topic() -> None:
+    result = ease("topics")
+    assert result.returncode == 0
+    lines = result.stdout.splitlines()
+    assert lines[0].split() == ["KEY", "TYPE", "ENCODING", "RATE", "PUBLISHER"]
+    assert len(lines) == 1 + len(Topic)
+    assert any(line.startswith("locobot/base/cmd_vel ") and "ease.VelocityCommand" in line
+               for line in lines)
+
+
+def test_echo_prints_each_decoded_message_of_a_publishing_process(spawn, bus_port) -> None:
+    spawn("publish", "--topics", "base/odometry,camera/color", "--duration", "60").wait_ready()
+    result = ease("echo", "locobot/base/odometry", "--count", "3", "--timeout", "30")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert len(lines) == 3
+    expected = sample_messages()[Topic.BASE_ODOMETRY]
+    messages = [json.loads(line) for line in lines]
+    assert all(m["x"] == expected.x and m["theta"] == expected.theta for m in messages)
+    seqs = [m["header"]["seq"] for m in messages]
+    assert seqs == sorted(seqs) and len(set(seqs)) == 3
+    image = ease("echo", "camera/color", "--count", "1", "--timeout", "30")
+    summary = json.loads(image.stdout)
+    assert (summary["width"], summary["height"], summary["data"]) == (64, 48, "<9216 bytes>")
+
+
+def test_echo_rate_measures_rate_bandwidth_and_age(spawn) -> None:
+    spawn("publish", "--topics", "camera/color", "--rate", "20", "--duration", "60").wait_ready()
+    result = ease("echo", "camera/color", "--rate", "--count", "50", "--timeout", "30")
+    assert result.returncode == 0, result.stderr
+    reports = [re.search(r"rate ([\d.]+) Hz\s+bandwidth ([\d.]+) MB/s.*age mean ([\d.]+) ms", line)
+               for line in result.stdout.splitlines()]
+    assert reports and all(reports), result.stdout
+    full_windows = [r for r, line in zip(reports, result.stdout.splitlines(), strict=True)
+                    if "in 1." in line]
+    assert full_windows, result.stdout
+    rate = float(full_windows[0].group(1))
+    assert 5 < rate < 40  # the publisher runs at 20 Hz
+    assert float(full_windows[0].group(2)) == pytest.approx(rate * 9.5e-3, rel=0.2)
+
+
+def test_echo_names_the_known_topics_for_an_unknown_one() -> None:
+    result = ease("echo", "locobot/base/speed")
+    assert result.returncode == 2
+    assert "unknown topic" in result.stderr and "base/cmd_vel" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_echo_gives_up_after_its_timeout_when_nothing_publishes(bus_port) -> None:
+    result = ease("echo", "base/odometry", "--timeout", "1")
+    assert result.returncode == 1
+    assert "no message on locobot/base/odometry for 1 s" in result.stderr
+
+
+def test_config_file_sets_the_robot_name(spawn, tmp_path: Path) -> None:
+    spawn("publish", "--robot", "lab_bot", "--topics", "base/cmd_vel", "--duration", "60").wait_ready()
+    config = tmp_path / "lab.toml"
+    config.write_text('[bus]\nrobot = "lab_bot"\n')
+    result = ease("echo", "base/cmd_vel", "--config", str(config), "--count", "1", "--timeout", "30")
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["source"] == "agent"
+
+
+@pytest.mark.parametrize(("text", "error"), [
+    ("[bus]\nrobot = 'a/b'\n", "robot name"),
+    ("[bus]\nspeed = 3\n", "unknown key(s) in [bus]: speed"),
+    ("not toml = = =", "not valid TOML"),
+])
+def test_bad_config_is_explained(tmp_path: Path, text: str, error: str) -> None:
+    config = tmp_path / "bad.toml"
+    config.write_text(text)
+    result = ease("topics", "--config", str(config))
+    assert result.returncode == 2 and error in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_robot_profile_is_refused_with_a_reason() -> None:
+    result = ease("echo", "base/odometry", "--profile", "robot", "--timeout", "1")
+    assert result.returncode == 2 and "security issue" in result.stderr

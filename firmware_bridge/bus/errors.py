@@ -14,3 +14,9 @@ class InvalidMessageError(ValueError):
         super().__init__(f"invalid message on '{topic}': {problem}")
         self.topic = topic
         self.problem = problem
+
+
+def check_size(topic: str, size: int, limit: int, what: str = "payload") -> None:
+    """Refuse a payload over its limit before any work is spent on it."""
+    if size > limit:
+        raise InvalidMessageError(topic, f"{what} of {size} bytes exceeds the {limit}-byte limit")

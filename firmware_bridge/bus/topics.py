@@ -13,7 +13,7 @@ import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-from firmware_bridge.bus.errors import InvalidMessageError
+from firmware_bridge.bus.errors import InvalidMessageError, check_size
 from firmware_bridge.bus.messages import (
     AgentStatus,
     BaseSensors,
@@ -109,20 +109,11 @@ class TopicSpec:
                 f"expects {self.message.__name__}, got {type(message).__name__}",
             )
         payload = message.encode(self.name)
-        if len(payload) > self.payload_limit:
-            raise InvalidMessageError(
-                self.name,
-                f"encoded message of {len(payload)} bytes exceeds the {self.payload_limit}-byte "
-                "limit",
-            )
+        check_size(self.name, len(payload), self.payload_limit, "encoded message")
         return payload
 
     def decode(self, payload: bytes | bytearray | memoryview) -> Message:
-        if len(payload) > self.payload_limit:
-            raise InvalidMessageError(
-                self.name,
-                f"payload of {len(payload)} bytes exceeds the {self.payload_limit}-byte limit",
-            )
+        check_size(self.name, len(payload), self.payload_limit)
         return self.message.decode(payload, self.name)
 
 

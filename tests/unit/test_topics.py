@@ -107,3 +107,10 @@ def test_no_key_expression_is_spelled_outside_the_registry() -> None:
         if pattern.search(path.read_text()):
             offenders.append(str(relative))
     assert offenders == []
+
+
+def test_no_pyserial_dependency() -> None:
+    import importlib.metadata
+
+    requirements = importlib.metadata.requires("ease-locobot") or []
+    assert not [r for r in requirements if r.lower().startswith("pyserial")]

@@ -21,7 +21,7 @@ from foxglove_schemas_protobuf.RawImage_pb2 import RawImage as _PbRawImage
 from google.protobuf import descriptor_pb2, message
 from google.protobuf.unknown_fields import UnknownFieldSet
 
-from firmware_bridge.bus.errors import InvalidMessageError
+from firmware_bridge.bus.errors import InvalidMessageError, check_size
 from firmware_bridge.bus.messages.json_codec import Header
 
 SEQUENCE_FIELD_NUMBER = 2000
@@ -141,10 +141,7 @@ class ProtobufImage:
     @classmethod
     def decode(cls, payload: bytes | bytearray | memoryview, topic: str | None = None) -> Self:
         where = topic or cls.SCHEMA_NAME
-        if len(payload) > cls.MAX_BYTES:
-            raise InvalidMessageError(
-                where, f"payload of {len(payload)} bytes exceeds the {cls.MAX_BYTES}-byte limit"
-            )
+        check_size(where, len(payload), cls.MAX_BYTES)
         try:
             pb = cls._PB.FromString(bytes(payload))
         except message.DecodeError as exc:

@@ -20,7 +20,7 @@ from typing import Any, ClassVar, Self
 
 import jsonschema
 
-from firmware_bridge.bus.errors import InvalidMessageError
+from firmware_bridge.bus.errors import InvalidMessageError, check_size
 
 JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
@@ -245,10 +245,7 @@ class JsonMessage:
     def decode(cls, payload: bytes | bytearray | memoryview, topic: str | None = None) -> Self:
         """The message in `payload`, or InvalidMessageError saying what is wrong with it."""
         where = topic or cls.SCHEMA_NAME
-        if len(payload) > cls.MAX_BYTES:
-            raise InvalidMessageError(
-                where, f"payload of {len(payload)} bytes exceeds the {cls.MAX_BYTES}-byte limit"
-            )
+        check_size(where, len(payload), cls.MAX_BYTES)
         try:
             text = bytes(payload).decode("utf-8")
             document = json.loads(

@@ -1,0 +1,1 @@
+"""Links to devices: serial ports (termios, no pyserial) and CAN buses (python-can)."""

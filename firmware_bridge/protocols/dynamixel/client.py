@@ -1,0 +1,157 @@
+"""A Dynamixel Protocol 2.0 bus client over a serial link.
+
+Timeouts follow the vendor SDK: the bytes' transmission time plus twice the USB latency timer
+plus 2 ms. An instruction that gets no (valid) status packet is retried (the field's commonest
+fault is an intermittent "no status packet" on sync reads), and then fails with the ids that
+never answered. A status with an error byte raises the named error.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+from firmware_bridge.links.serial import SerialLink
+from firmware_bridge.protocols.dynamixel import packets as p
+from firmware_bridge.protocols.dynamixel.errors import (
+    STATUS_ERRORS,
+    HardwareError,
+    NoStatusPacketError,
+)
+
+log = logging.getLogger(__name__)
+STATUS_OVERHEAD = 11  # header 4, id 1, len 2, instruction 1, error 1, crc 2
+
+
+@dataclass(frozen=True)
+class PingResult:
+    id: int
+    model_number: int
+    firmware_version: int
+
+
+@dataclass
+class BusStats:
+    transactions: int = 0
+    retries: int = 0
+    timeouts: int = 0
+    status_errors: int = 0
+
+
+class DynamixelBus:
+    def __init__(self, link: SerialLink, *, retries: int = 2, latency_timer_ms: float = 16.0) -> None:
+        self.link = link
+        self.retries = retries
+        self.latency_timer_ms = latency_timer_ms
+        self._parser = p.PacketParser()
+        self.stats = BusStats()
+        #: Ids whose last status had the alert bit: read their Hardware Error Status.
+        self.alerts: set[int] = set()
+
+    @property
+    def parser(self) -> p.PacketParser:
+        return self._parser
+
+    def packet_timeout_s(self, reply_bytes: int) -> float:
+        tx_ms_per_byte = 1000.0 / self.link.config.baud * 10.0
+        return (tx_ms_per_byte * reply_bytes + 2.0 * self.latency_timer_ms + 2.0) / 1000.0
+
+    # -- transactions ----------------------------------------------------------------------
+
+    def _send(self, packet: bytes) -> None:
+        self.link.flush_input()
+        self._parser.clear()
+        self.link.write(packet)
+
+    def _receive(self, ids: list[int], param_length: int) -> dict[int, p.StatusPacket]:
+        """Status packets from `ids` (in any order) until all came or the timeout passed."""
+        wanted = set(ids)
+        got: dict[int, p.StatusPacket] = {}
+        deadline = time.monotonic() + self.packet_timeout_s(len(ids) * (STATUS_OVERHEAD + param_length))
+        while wanted - set(got):
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                break
+            for packet in self._parser.feed(self.link.read(timeout=remaining)):
+                if packet.is_status and packet.id in wanted and packet.params:
+                    got[packet.id] = p.StatusPacket(packet.id, packet.params[0], packet.params[1:])
+        return got
+
+    def transact(
+        self, packet: bytes, ids: list[int], param_length: int, what: str
+    ) -> dict[int, p.StatusPacket]:
+        """Send `packet` and collect one status from each of `ids`, retrying the whole exchange."""
+        self.stats.transactions += 1
+        got: dict[int, p.StatusPacket] = {}
+        for attempt in range(self.retries + 1):
+            if attempt:
+                self.stats.retries += 1
+                log.debug("retrying %s (missing %s)", what, sorted(set(ids) - set(got)))
+            self._send(packet)
+            got = self._receive(ids, param_length)
+            if len(got) == len(set(ids)):
+                break
+        missing = sorted(set(ids) - set(got))
+        if missing:
+            self.stats.timeouts += 1
+            raise NoStatusPacketError(
+                f"no status packet from servo(s) {missing} for {what} after {self.retries + 1} tries: "
+                "check power, wiring, ids and baud rate", missing)
+        for status in got.values():
+            self._check(status, what)
+        return got
+
+    def _check(self, status: p.StatusPacket, what: str) -> None:
+        if status.alert:
+            self.alerts.add(status.id)
+        else:
+            self.alerts.discard(status.id)
+        if status.code is not p.StatusErrorCode.NONE:
+            self.stats.status_errors += 1
+            raise STATUS_ERRORS[status.code](status.id, what)
+
+    # -- instructions -----------------------------------------------------------------------
+
+    def ping(self, servo_id: int) -> PingResult:
+        status = self.transact(p.ping_packet(servo_id), [servo_id], 3, "ping")[servo_id]
+        return PingResult(servo_id, status.params[0] | status.params[1] << 8, status.params[2])
+
+    def read(self, servo_id: int, address: int, length: int) -> bytes:
+        status = self.transact(p.read_packet(servo_id, address, length), [servo_id], length,
+                               f"read of {length} bytes at {address}")[servo_id]
+        return status.params
+
+    def write(self, servo_id: int, address: int, data: bytes) -> None:
+        self.transact(p.write_packet(servo_id, address, data), [servo_id], 0, f"write at {address}")
+
+    def write_no_reply(self, packet: bytes) -> None:
+        """Broadcast and sync/bulk writes: servos stay silent."""
+        self.stats.transactions += 1
+        self._send(packet)
+
+    def sync_write(self, address: int, length: int, data: Mapping[int, bytes]) -> None:
+        self.write_no_reply(p.sync_write_packet(address, length, data))
+
+    def bulk_write(self, writes: Iterable[tuple[int, int, bytes]]) -> None:
+        self.write_no_reply(p.bulk_write_packet(writes))
+
+    def sync_read(self, address: int, length: int, ids: Iterable[int]) -> dict[int, bytes]:
+        id_list = list(ids)
+        replies = self.transact(p.sync_read_packet(address, length, id_list), id_list, length,
+                                f"sync read of {length} bytes at {address}")
+        return {servo_id: replies[servo_id].params for servo_id in id_list}
+
+    def bulk_read(self, requests: Iterable[tuple[int, int, int]]) -> dict[int, bytes]:
+        request_list = list(requests)
+        ids = [servo_id for servo_id, _, _ in request_list]
+        longest = max(length for _, _, length in request_list)
+        replies = self.transact(p.bulk_read_packet(request_list), ids, longest, "bulk read")
+        return {servo_id: replies[servo_id].params for servo_id in ids}
+
+    def reboot(self, servo_id: int) -> None:
+        self.transact(p.reboot_packet(servo_id), [servo_id], 0, "reboot")
+
+    def hardware_error(self, servo_id: int) -> HardwareError:
+        return HardwareError(self.read(servo_id, 70, 1)[0])

@@ -1,0 +1,441 @@
+"""A virtual Dynamixel Protocol 2.0 bus on a pseudo-terminal: X-series servos that answer as
+real ones do, including their refusals.
+
+- Full control tables with defaults (`firmware_bridge.protocols.dynamixel.control_table`).
+- EEPROM (below address 64) write-protected while torque is on: Access error.
+- Read-only items: Access error. Writes not aligned to whole items: Data Length error. Values
+  outside an item's range: Data Range error; beyond the configured position or velocity
+  limits: Data Limit error.
+- Shadow servos (Secondary ID = their master's id) follow writes to the master and do not
+  answer; broadcast, sync and bulk writes get no status, as on the real bus.
+- Status Return Level 0/1/2; PING, READ, WRITE, REG_WRITE + ACTION, REBOOT, FACTORY_RESET,
+  CLEAR, SYNC_READ/WRITE, BULK_READ/WRITE. FAST_SYNC_READ and FAST_BULK_READ get an
+  Instruction error, as from a servo whose firmware predates them.
+- Fault injection per servo: no reply, a corrupted reply, a hardware error (alert bit set,
+  Hardware Error Status = overload, torque off).
+- Motion: in position mode a servo moves to its goal along the profile (velocity-based, or
+  time-based with Drive Mode bit 2), linearly; `JointMotion` is the seam a physics body replaces.
+"""
+
+from __future__ import annotations
+
+import enum
+import struct
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from firmware_bridge.protocols.dynamixel import packets as p
+from firmware_bridge.protocols.dynamixel.control_table import (
+    EEPROM_END,
+    RPM_PER_VELOCITY_UNIT,
+    TABLES,
+    TICKS_PER_REVOLUTION,
+    Access,
+    Model,
+)
+from firmware_bridge.protocols.dynamixel.errors import HardwareError
+from sim_twin.firmware.pty import PseudoTerminal
+
+E = p.StatusErrorCode
+
+
+class Fault(enum.Enum):
+    NO_REPLY = "no_reply"
+    CORRUPT_REPLY = "corrupt_reply"
+    HARDWARE_ERROR = "hardware_error"
+
+
+@dataclass(frozen=True)
+class ServoSpec:
+    id: int
+    model: Model
+    name: str = ""
+    secondary_id: int = 255  # 255: none; else the id of the master this shadow follows
+    drive_mode: int = 0
+    min_position: int = 0
+    max_position: int = 4095
+
+
+XM, XL, XL2 = Model.XM430_W350, Model.XL430_W250, Model.XL430_2_W250
+
+#: The LoCoBot wx250s bus: the arm with two shadow servos, the gripper, and the 2XL430 pan/tilt.
+LOCOBOT_WX250S: tuple[ServoSpec, ...] = (
+    ServoSpec(1, XM, "waist"),
+    ServoSpec(2, XM, "shoulder", min_position=819, max_position=3345),
+    ServoSpec(3, XM, "shoulder_shadow", secondary_id=2, drive_mode=1, min_position=819, max_position=3345),
+    ServoSpec(4, XM, "elbow", min_position=648, max_position=3094),
+    ServoSpec(5, XM, "elbow_shadow", secondary_id=4, drive_mode=1, min_position=648, max_position=3094),
+    ServoSpec(6, XM, "forearm_roll"),
+    ServoSpec(7, XM, "wrist_angle", drive_mode=1, min_position=910, max_position=3447),
+    ServoSpec(8, XL, "wrist_rotate"),
+    ServoSpec(9, XL, "gripper"),
+    ServoSpec(10, XL2, "pan", min_position=1024, max_position=3072),
+    ServoSpec(11, XL2, "tilt", drive_mode=1, min_position=1024, max_position=3072),
+)
+
+
+@dataclass
+class JointMotion:
+    """Linear motion from `start` to `goal` ticks over `duration` s, from `started` (monotonic)."""
+
+    start: float = 2048.0
+    goal: float = 2048.0
+    started: float = 0.0
+    duration: float = 0.0
+
+    def sample(self, now: float) -> tuple[float, float]:
+        """(position ticks, velocity ticks/s) at `now`."""
+        if self.duration <= 0 or now >= self.started + self.duration:
+            return self.goal, 0.0
+        fraction = max(0.0, (now - self.started) / self.duration)
+        return self.start + (self.goal - self.start) * fraction, (self.goal - self.start) / self.duration
+
+
+class VirtualServo:
+    def __init__(self, spec: ServoSpec) -> None:
+        self.spec = spec
+        self.table = TABLES[spec.model]
+        self.memory = self._fresh_memory()
+        self.motion = JointMotion()
+        self.fault: Fault | None = None
+        self.registered: tuple[int, bytes] | None = None
+
+    def _fresh_memory(self) -> bytearray:
+        memory = self.table.defaults()
+        for name, value in (("id", self.spec.id), ("secondary_id", self.spec.secondary_id),
+                            ("drive_mode", self.spec.drive_mode),
+                            ("min_position_limit", self.spec.min_position),
+                            ("max_position_limit", self.spec.max_position)):
+            item = self.table[name]
+            memory[item.address : item.address + item.size] = item.encode(value)
+        return memory
+
+    def get(self, name: str) -> int:
+        item = self.table[name]
+        return item.decode(bytes(self.memory[item.address : item.address + item.size]))
+
+    def _set(self, name: str, value: int) -> None:
+        item = self.table[name]
+        self.memory[item.address : item.address + item.size] = item.encode(value)
+
+    @property
+    def id(self) -> int:
+        return self.get("id")
+
+    @property
+    def secondary_id(self) -> int:
+        return self.get("secondary_id")
+
+    @property
+    def error_byte_flags(self) -> int:
+        return 0x80 if self.get("hardware_error_status") else 0
+
+    # -- time ---------------------------------------------------------------------------
+
+    def update(self, now: float) -> None:
+        position, velocity = self.motion.sample(now)
+        self._set("present_position", round(position))
+        self._set("present_velocity", round(velocity * 60.0 / TICKS_PER_REVOLUTION / RPM_PER_VELOCITY_UNIT))
+        self._set("moving", 1 if velocity else 0)
+
+    def _start_motion(self, goal: int, now: float) -> None:
+        position, _ = self.motion.sample(now)
+        profile_velocity = self.get("profile_velocity")
+        if self.get("drive_mode") & 0x04:  # time-based profile: the value is the duration in ms
+            duration = profile_velocity / 1000.0
+        else:
+            units = profile_velocity or self.get("velocity_limit") or 1
+            ticks_per_s = units * RPM_PER_VELOCITY_UNIT * TICKS_PER_REVOLUTION / 60.0
+            duration = abs(goal - position) / ticks_per_s
+        self.motion = JointMotion(position, float(goal), now, duration)
+
+    # -- access -------------------------------------------------------------------------
+
+    def read(self, address: int, length: int) -> tuple[int, bytes]:
+        if address + length > len(self.memory) + 512:  # beyond the table and indirect data
+            return int(E.ACCESS), b""
+        data = bytes(self.memory[address : address + length])
+        return 0, data.ljust(length, b"\x00")
+
+    def check_write(self, address: int, data: bytes) -> int:
+        items = self.table.items_in(address, len(data))
+        if not items or items[0].address != address or sum(i.size for i in items) != len(data):
+            return int(E.DATA_LENGTH)
+        torque_on = self.get("torque_enable") == 1
+        for item in items:
+            value = item.decode(data[item.address - address :])
+            if item.access is Access.R:
+                return int(E.ACCESS)
+            if item.eeprom and torque_on:
+                return int(E.ACCESS)
+            if (item.minimum is not None and value < item.minimum) or (
+                    item.maximum is not None and value > item.maximum):
+                return int(E.DATA_RANGE)
+            if item.name == "operating_mode" and value not in self.table.operating_modes:
+                return int(E.DATA_RANGE)
+            if item.name == "goal_position" and self.get("operating_mode") == 3 and not (
+                    self.get("min_position_limit") <= value <= self.get("max_position_limit")):
+                return int(E.DATA_LIMIT)
+            if item.name == "goal_velocity" and abs(value) > self.get("velocity_limit"):
+                return int(E.DATA_LIMIT)
+        return 0
+
+    def write(self, address: int, data: bytes, now: float) -> int:
+        error = self.check_write(address, data)
+        if error:
+            return error
+        before_torque = self.get("torque_enable")
+        self.memory[address : address + len(data)] = data
+        if self.get("torque_enable") and not before_torque:
+            # Enabling torque holds the servo where it is.
+            position, _ = self.motion.sample(now)
+            self._set("goal_position", round(position))
+            self.motion = JointMotion(position, position, now, 0.0)
+        goal_item = self.table["goal_position"]
+        if address <= goal_item.address < address + len(data) and self.get("torque_enable"):
+            self._start_motion(self.get("goal_position"), now)
+        return 0
+
+    def reboot(self, now: float) -> None:
+        position, _ = self.motion.sample(now)
+        eeprom = bytes(self.memory[:EEPROM_END])
+        self.memory = self.table.defaults()
+        self.memory[:EEPROM_END] = eeprom
+        self.motion = JointMotion(position, position, now, 0.0)
+        self.update(now)
+
+    def factory_reset(self, mode: int, now: float) -> None:
+        servo_id, baud = self.get("id"), self.get("baud_rate")
+        self.memory = self._fresh_memory()
+        if mode in (0x01, 0x02):
+            self._set("id", servo_id)
+        if mode == 0x02:
+            self._set("baud_rate", baud)
+        self.reboot(now)
+
+    def inject(self, fault: Fault | None) -> None:
+        self.fault = fault
+        if fault is Fault.HARDWARE_ERROR:
+            self._set("hardware_error_status", int(HardwareError.OVERLOAD))
+            self._set("torque_enable", 0)
+        elif fault is None:
+            self._set("hardware_error_status", 0)
+
+
+@dataclass
+class BusCounters:
+    instructions: int = 0
+    statuses_sent: int = 0
+    by_instruction: dict[str, int] = field(default_factory=dict)
+
+
+class VirtualDynamixelBus:
+    def __init__(
+        self, servos: tuple[ServoSpec, ...] = LOCOBOT_WX250S, link: str | Path | None = None
+    ) -> None:
+        self.servos = [VirtualServo(spec) for spec in servos]
+        self.pty = PseudoTerminal(link)
+        self._parser = p.PacketParser()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self.counters = BusCounters()
+
+    @property
+    def path(self) -> str:
+        return self.pty.path
+
+    def servo(self, servo_id: int) -> VirtualServo:
+        return next(s for s in self.servos if s.id == servo_id)
+
+    def start(self) -> VirtualDynamixelBus:
+        self._thread = threading.Thread(target=self._run, name="virtual-dynamixel", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(2.0)
+        self.pty.close()
+
+    def __enter__(self) -> VirtualDynamixelBus:
+        return self.start()
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.stop()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            data = self.pty.read(timeout=0.01)
+            if not data:
+                continue
+            for packet in self._parser.feed(data):
+                if not packet.is_status:
+                    with self._lock:
+                        replies = self.handle(packet, time.monotonic())
+                    for reply in replies:
+                        self.pty.write(reply)
+
+    # -- dispatch ---------------------------------------------------------------------------
+
+    def _primary(self, servo_id: int) -> VirtualServo | None:
+        return next((s for s in self.servos if s.id == servo_id), None)
+
+    def _targets(self, servo_id: int) -> list[VirtualServo]:
+        """The servo with this id and the shadows that follow it (every servo for broadcast)."""
+        if servo_id == p.BROADCAST_ID:
+            return list(self.servos)
+        return [s for s in self.servos if s.id == servo_id or s.secondary_id == servo_id]
+
+    def _status(self, servo: VirtualServo, error: int, params: bytes = b"", *, level: int = 1) -> list[bytes]:
+        """A reply, if this servo answers this kind of instruction (Status Return Level)."""
+        if servo.fault is Fault.NO_REPLY or servo.get("status_return_level") < level:
+            return []
+        packet = bytearray(p.status_packet(servo.id, error | servo.error_byte_flags, params))
+        if servo.fault is Fault.CORRUPT_REPLY:
+            packet[-1] ^= 0x5A
+        self.counters.statuses_sent += 1
+        return [bytes(packet)]
+
+    def handle(self, packet: p.Packet, now: float) -> list[bytes]:
+        """Replies to one instruction packet, in the order the servos would send them."""
+        self.counters.instructions += 1
+        try:
+            name = p.Instruction(packet.instruction).name
+        except ValueError:
+            name = f"0x{packet.instruction:02x}"
+        self.counters.by_instruction[name] = self.counters.by_instruction.get(name, 0) + 1
+        for servo in self.servos:
+            servo.update(now)
+        handler = getattr(self, f"_on_{name.lower()}", None)
+        if handler is None:
+            primary = self._primary(packet.id)
+            return self._status(primary, int(E.INSTRUCTION)) if primary else []
+        try:
+            return handler(packet, now)
+        except (IndexError, struct.error):  # parameters too short for the instruction
+            primary = self._primary(packet.id)
+            return self._status(primary, int(E.DATA_LENGTH)) if primary else []
+
+    def _on_ping(self, packet: p.Packet, now: float) -> list[bytes]:
+        servos = self.servos if packet.id == p.BROADCAST_ID else [s for s in [self._primary(packet.id)] if s]
+        replies: list[bytes] = []
+        for servo in servos:
+            params = struct.pack("<HB", servo.get("model_number"), servo.get("firmware_version"))
+            replies += self._status(servo, 0, params, level=0)
+        return replies
+
+    def _on_read(self, packet: p.Packet, now: float) -> list[bytes]:
+        address, length = struct.unpack_from("<HH", packet.params)
+        servo = self._primary(packet.id)
+        if servo is None:
+            return []
+        error, data = servo.read(address, length)
+        return self._status(servo, error, data)
+
+    def _write_each(self, servo_id: int, address: int, data: bytes, now: float) -> int:
+        error = 0
+        for servo in self._targets(servo_id):
+            result = servo.write(address, data, now)
+            if servo.id == servo_id:
+                error = result
+        return error
+
+    def _on_write(self, packet: p.Packet, now: float) -> list[bytes]:
+        (address,) = struct.unpack_from("<H", packet.params)
+        error = self._write_each(packet.id, address, packet.params[2:], now)
+        servo = self._primary(packet.id)
+        return self._status(servo, error, level=2) if servo and packet.id != p.BROADCAST_ID else []
+
+    def _on_reg_write(self, packet: p.Packet, now: float) -> list[bytes]:
+        (address,) = struct.unpack_from("<H", packet.params)
+        servo = self._primary(packet.id)
+        for target in self._targets(packet.id):
+            target.registered = (address, packet.params[2:])
+            target._set("registered_instruction", 1)
+        return self._status(servo, 0, level=2) if servo and packet.id != p.BROADCAST_ID else []
+
+    def _on_action(self, packet: p.Packet, now: float) -> list[bytes]:
+        error = 0
+        for target in self._targets(packet.id):
+            if target.registered is None:
+                error = int(E.INSTRUCTION) if target.id == packet.id else error
+                continue
+            address, data = target.registered
+            result = target.write(address, data, now)
+            target.registered = None
+            target._set("registered_instruction", 0)
+            if target.id == packet.id:
+                error = result
+        servo = self._primary(packet.id)
+        return self._status(servo, error, level=2) if servo and packet.id != p.BROADCAST_ID else []
+
+    def _on_reboot(self, packet: p.Packet, now: float) -> list[bytes]:
+        servo = self._primary(packet.id)
+        if servo is None:
+            return []
+        replies = self._status(servo, 0, level=2)
+        servo.reboot(now)
+        return replies
+
+    def _on_factory_reset(self, packet: p.Packet, now: float) -> list[bytes]:
+        servo = self._primary(packet.id)
+        if servo is None:
+            return []
+        if servo.get("torque_enable"):
+            return self._status(servo, int(E.ACCESS), level=2)
+        replies = self._status(servo, 0, level=2)
+        servo.factory_reset(packet.params[0] if packet.params else 0xFF, now)
+        return replies
+
+    def _on_clear(self, packet: p.Packet, now: float) -> list[bytes]:
+        servo = self._primary(packet.id)
+        return self._status(servo, 0, level=2) if servo else []
+
+    def _on_sync_read(self, packet: p.Packet, now: float) -> list[bytes]:
+        address, length = struct.unpack_from("<HH", packet.params)
+        replies: list[bytes] = []
+        for servo_id in packet.params[4:]:
+            servo = self._primary(servo_id)
+            if servo is not None:
+                error, data = servo.read(address, length)
+                replies += self._status(servo, error, data)
+        return replies
+
+    def _on_sync_write(self, packet: p.Packet, now: float) -> list[bytes]:
+        address, length = struct.unpack_from("<HH", packet.params)
+        body = packet.params[4:]
+        for offset in range(0, len(body) - length, length + 1):
+            self._write_each(body[offset], address, body[offset + 1 : offset + 1 + length], now)
+        return []
+
+    def _on_bulk_read(self, packet: p.Packet, now: float) -> list[bytes]:
+        replies: list[bytes] = []
+        for offset in range(0, len(packet.params) - 4, 5):
+            servo_id, address, length = struct.unpack_from("<BHH", packet.params, offset)
+            servo = self._primary(servo_id)
+            if servo is not None:
+                error, data = servo.read(address, length)
+                replies += self._status(servo, error, data)
+        return replies
+
+    def _refuse_fast_read(self, first_id: int) -> list[bytes]:
+        servo = self._primary(first_id)
+        return self._status(servo, int(E.INSTRUCTION)) if servo else []
+
+    def _on_fast_sync_read(self, packet: p.Packet, now: float) -> list[bytes]:
+        return self._refuse_fast_read(packet.params[4])
+
+    def _on_fast_bulk_read(self, packet: p.Packet, now: float) -> list[bytes]:
+        return self._refuse_fast_read(packet.params[0])
+
+    def _on_bulk_write(self, packet: p.Packet, now: float) -> list[bytes]:
+        offset, params = 0, packet.params
+        while offset + 5 <= len(params):
+            servo_id, address, length = struct.unpack_from("<BHH", params, offset)
+            self._write_each(servo_id, address, params[offset + 5 : offset + 5 + length], now)
+            offset += 5 + length
+        return []

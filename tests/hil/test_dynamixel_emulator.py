@@ -1,0 +1,158 @@
+"""The Dynamixel bus client against the virtual bus over a real pty at 1 Mbps."""
+
+from __future__ import annotations
+
+import struct
+import time
+
+import pytest
+
+from firmware_bridge.links.serial import SerialConfig, SerialLink
+from firmware_bridge.protocols import dynamixel as d
+from firmware_bridge.protocols.dynamixel.control_table import Model
+from sim_twin.firmware.virtual_dynamixel import (
+    LOCOBOT_WX250S,
+    Fault,
+    ServoSpec,
+    VirtualDynamixelBus,
+)
+
+ANSWERING = [s.id for s in LOCOBOT_WX250S if s.secondary_id == 255]
+
+
+@pytest.fixture
+def locobot():
+    with VirtualDynamixelBus(LOCOBOT_WX250S) as virtual:
+        link = SerialLink(SerialConfig(virtual.path, baud=1_000_000)).open()
+        yield virtual, d.DynamixelBus(link, latency_timer_ms=4.0)
+        link.close()
+
+
+def _u32(value: int) -> bytes:
+    return struct.pack("<i", value)
+
+
+def test_sync_read_of_eleven_servos_returns_their_positions() -> None:
+    specs = tuple(ServoSpec(i, Model.XM430_W350) for i in range(1, 12))
+    with VirtualDynamixelBus(specs) as virtual:
+        for i, servo in enumerate(virtual.servos):
+            servo._set("present_position", 1000 + 100 * i)
+            servo.motion.goal = servo.motion.start = 1000 + 100 * i
+        with SerialLink(SerialConfig(virtual.path, baud=1_000_000)) as link:
+            positions = d.DynamixelBus(link).sync_read(132, 4, range(1, 12))
+    assert {i: struct.unpack("<i", v)[0] for i, v in positions.items()} == {
+        i: 1000 + 100 * (i - 1) for i in range(1, 12)}
+
+
+def test_the_locobot_bus_pings_and_shadows_do_not_answer_for_their_master(locobot) -> None:
+    virtual, bus = locobot
+    assert bus.ping(10).model_number == 1090 and bus.ping(1).firmware_version == 46
+    assert sorted(bus.sync_read(132, 4, ANSWERING)) == ANSWERING
+    # A shadow answers to its own id, but what is addressed to its master gets one reply only.
+    assert bus.ping(3).model_number == 1020
+    sent = virtual.counters.statuses_sent
+    bus.write(2, 65, b"\x01")
+    assert virtual.counters.statuses_sent == sent + 1
+    assert virtual.servo(3).get("led") == 1
+
+
+def test_shadow_follows_writes_to_its_master(locobot) -> None:
+    virtual, bus = locobot
+    bus.write(2, 64, b"\x01")
+    bus.write(2, 116, _u32(2500))
+    assert virtual.servo(3).get("torque_enable") == 1
+    assert virtual.servo(3).get("goal_position") == 2500
+    bus.sync_write(116, 4, {2: _u32(2200), 4: _u32(2100)})
+    time.sleep(0.05)
+    assert virtual.servo(3).get("goal_position") == 2200 and virtual.servo(5).get("goal_position") == 2100
+
+
+def test_a_commanded_servo_moves_to_its_goal(locobot) -> None:
+    virtual, bus = locobot
+    bus.write(1, 112, _u32(100))  # profile velocity: 100 x 0.229 rpm, about 1560 ticks/s
+    bus.write(1, 64, b"\x01")
+    bus.write(1, 116, _u32(2648))
+    first = struct.unpack("<i", bus.read(1, 132, 4))[0]
+    time.sleep(0.6)
+    last = struct.unpack("<i", bus.read(1, 132, 4))[0]
+    assert 2048 <= first < 2648 and last == 2648
+
+
+def test_eeprom_is_write_protected_while_torque_is_on(locobot) -> None:
+    virtual, bus = locobot
+    bus.write(1, 11, b"\x01")  # operating mode: allowed with torque off
+    bus.write(1, 64, b"\x01")
+    with pytest.raises(d.AccessError, match="servo 1: access error"):
+        bus.write(1, 11, b"\x03")
+    assert virtual.servo(1).get("operating_mode") == 1
+
+
+def test_range_limit_length_and_read_only_errors_are_named(locobot) -> None:
+    virtual, bus = locobot
+    with pytest.raises(d.DataRangeError):
+        bus.write(1, 11, b"\x02")  # operating mode 2 does not exist
+    with pytest.raises(d.DataLimitError):
+        bus.write(2, 116, _u32(100))  # below the shoulder's 819-tick limit
+    with pytest.raises(d.DataLengthError):
+        bus.write(1, 116, b"\x00\x08")  # half of Goal Position
+    with pytest.raises(d.AccessError):
+        bus.write(1, 132, _u32(0))  # Present Position is read-only
+    assert bus.stats.status_errors == 4
+
+
+def test_broadcast_write_gets_no_status(locobot) -> None:
+    virtual, bus = locobot
+    sent = virtual.counters.statuses_sent
+    bus.write_no_reply(d.write_packet(d.BROADCAST_ID, 65, b"\x01"))
+    time.sleep(0.1)
+    assert all(s.get("led") == 1 for s in virtual.servos)
+    assert virtual.counters.statuses_sent == sent
+
+
+def test_registered_write_waits_for_action(locobot) -> None:
+    virtual, bus = locobot
+    bus.transact(d.reg_write_packet(1, 65, b"\x01"), [1], 0, "reg write")
+    assert virtual.servo(1).get("led") == 0
+    bus.write_no_reply(d.action_packet())
+    time.sleep(0.05)
+    assert virtual.servo(1).get("led") == 1
+
+
+def test_bulk_read_of_different_items(locobot) -> None:
+    virtual, bus = locobot
+    replies = bus.bulk_read([(1, 132, 4), (10, 0, 2), (9, 146, 1)])
+    assert struct.unpack("<i", replies[1])[0] == 2048
+    assert struct.unpack("<H", replies[10])[0] == 1090 and replies[9][0] == 31
+
+
+def test_missing_reply_is_retried_then_named(locobot) -> None:
+    virtual, bus = locobot
+    virtual.servo(4).inject(Fault.NO_REPLY)
+    with pytest.raises(d.NoStatusPacketError, match=r"servo\(s\) \[4\].*3 tries"):
+        bus.sync_read(132, 4, ANSWERING)
+    assert bus.stats.retries == 2
+    virtual.servo(4).inject(None)
+    assert len(bus.sync_read(132, 4, ANSWERING)) == len(ANSWERING)
+
+
+def test_corrupted_reply_is_dropped_by_crc_and_counted(locobot) -> None:
+    virtual, bus = locobot
+    virtual.servo(6).inject(Fault.CORRUPT_REPLY)
+    with pytest.raises(d.NoStatusPacketError):
+        bus.read(6, 132, 4)
+    assert bus.parser.crc_errors >= 1
+
+
+def test_hardware_error_raises_the_alert_and_reads_back_named(locobot) -> None:
+    virtual, bus = locobot
+    virtual.servo(7).inject(Fault.HARDWARE_ERROR)
+    bus.read(7, 132, 4)
+    assert 7 in bus.alerts
+    assert bus.hardware_error(7) == d.HardwareError.OVERLOAD
+    assert virtual.servo(7).get("torque_enable") == 0
+
+
+def test_fast_sync_read_is_refused_like_old_firmware(locobot) -> None:
+    virtual, bus = locobot
+    with pytest.raises(d.InstructionError):
+        bus.transact(d.fast_sync_read_packet(132, 4, [1]), [1], 4, "fast sync read")

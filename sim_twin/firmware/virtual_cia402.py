@@ -17,6 +17,7 @@ import canopen
 
 from firmware_bridge.links.can import CanConfig, open_network
 from firmware_bridge.protocols import cia402 as c
+from sim_twin.firmware.emulator import EmulatedDevice
 
 #: Statusword of each state (canopen's SW_MASK values).
 _STATUSWORD = {state: value for state, (_, value) in c.State402.SW_MASK.items()}
@@ -113,32 +114,21 @@ class VirtualWheelDrive:
         self.node.nmt.stop_heartbeat()
 
 
-class VirtualDriveBus:
+class VirtualDriveBus(EmulatedDevice):
     """Drives on their own CANopen network on a virtual channel, stepped every `period_s`."""
 
+    THREAD_NAME = "virtual-cia402"
+
     def __init__(self, channel: str, node_ids: tuple[int, ...] = (1, 2), period_s: float = 0.01) -> None:
+        super().__init__()
         self.network = open_network(CanConfig(interface="virtual", channel=channel))
         self.drives = {node_id: VirtualWheelDrive(self.network, node_id) for node_id in node_ids}
         self.period_s = period_s
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="virtual-cia402", daemon=True)
 
-    def start(self) -> VirtualDriveBus:
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(2.0)
+    def _shutdown(self) -> None:
         for drive in self.drives.values():
             drive.silence()
         self.network.disconnect()
-
-    def __enter__(self) -> VirtualDriveBus:
-        return self.start()
-
-    def __exit__(self, *exc_info: object) -> None:
-        self.stop()
 
     def _run(self) -> None:
         last = time.monotonic()

@@ -36,6 +36,7 @@ from firmware_bridge.protocols.dynamixel.control_table import (
     Model,
 )
 from firmware_bridge.protocols.dynamixel.errors import HardwareError
+from sim_twin.firmware.emulator import EmulatedDevice
 from sim_twin.firmware.pty import PseudoTerminal
 
 E = p.StatusErrorCode
@@ -231,15 +232,16 @@ class BusCounters:
     by_instruction: dict[str, int] = field(default_factory=dict)
 
 
-class VirtualDynamixelBus:
+class VirtualDynamixelBus(EmulatedDevice):
+    THREAD_NAME = "virtual-dynamixel"
+
     def __init__(
         self, servos: tuple[ServoSpec, ...] = LOCOBOT_WX250S, link: str | Path | None = None
     ) -> None:
+        super().__init__()
         self.servos = [VirtualServo(spec) for spec in servos]
         self.pty = PseudoTerminal(link)
         self._parser = p.PacketParser()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
         self.counters = BusCounters()
 
@@ -250,22 +252,8 @@ class VirtualDynamixelBus:
     def servo(self, servo_id: int) -> VirtualServo:
         return next(s for s in self.servos if s.id == servo_id)
 
-    def start(self) -> VirtualDynamixelBus:
-        self._thread = threading.Thread(target=self._run, name="virtual-dynamixel", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(2.0)
+    def _shutdown(self) -> None:
         self.pty.close()
-
-    def __enter__(self) -> VirtualDynamixelBus:
-        return self.start()
-
-    def __exit__(self, *exc_info: object) -> None:
-        self.stop()
 
     def _run(self) -> None:
         while not self._stop.is_set():

@@ -18,6 +18,7 @@ from pathlib import Path
 from firmware_bridge.protocols import kobuki as k
 from firmware_bridge.protocols.kobuki.framing import frame, sub_payload
 from firmware_bridge.protocols.kobuki.kinematics import RADIANS_PER_TICK
+from sim_twin.firmware.emulator import EmulatedDevice
 from sim_twin.firmware.kobuki_body import KinematicKobuki, KobukiBody, KobukiReadings
 from sim_twin.firmware.pty import PseudoTerminal
 
@@ -54,8 +55,11 @@ def _centideg(angle_rad: float) -> int:
     return max(-32768, min(32767, value))
 
 
-class VirtualKobuki:
+class VirtualKobuki(EmulatedDevice):
+    THREAD_NAME = "virtual-kobuki"
+
     def __init__(self, config: VirtualKobukiConfig | None = None, body: KobukiBody | None = None) -> None:
+        super().__init__()
         self.config = config or VirtualKobukiConfig()
         self.body: KobukiBody = body or KinematicKobuki()
         self.state = KobukiFirmwareState()
@@ -63,8 +67,6 @@ class VirtualKobuki:
         self._parser = k.CommandParser()
         self._pending_extra = 0
         self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._elapsed_ms = 0.0
         self.frames_sent = 0
         #: Fault injection: while set, the robot goes silent (a hung firmware).
@@ -74,22 +76,8 @@ class VirtualKobuki:
     def path(self) -> str:
         return self.pty.path
 
-    def start(self) -> VirtualKobuki:
-        self._thread = threading.Thread(target=self._run, name="virtual-kobuki", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(2.0)
+    def _shutdown(self) -> None:
         self.pty.close()
-
-    def __enter__(self) -> VirtualKobuki:
-        return self.start()
-
-    def __exit__(self, *exc_info: object) -> None:
-        self.stop()
 
     def _run(self) -> None:
         next_tick = time.monotonic()

@@ -14,7 +14,7 @@ real ones do, including their refusals.
 - Fault injection per servo: no reply, a corrupted reply, a hardware error (alert bit set,
   Hardware Error Status = overload, torque off).
 - Motion: in position mode a servo moves to its goal along the profile (velocity-based, or
-  time-based with Drive Mode bit 2), linearly; `JointMotion` is the seam a physics body replaces.
+  time-based with Drive Mode bit 2), linearly; `JointBody` is the seam a physics body replaces.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 from firmware_bridge.protocols.dynamixel import packets as p
 from firmware_bridge.protocols.dynamixel.control_table import (
@@ -77,29 +78,48 @@ LOCOBOT_WX250S: tuple[ServoSpec, ...] = (
 )
 
 
-@dataclass
-class JointMotion:
-    """Linear motion from `start` to `goal` ticks over `duration` s, from `started` (monotonic)."""
+class JointBody(Protocol):
+    """What a servo drives: joint targets in, joint positions out (ticks, monotonic seconds).
 
-    start: float = 2048.0
-    goal: float = 2048.0
-    started: float = 0.0
-    duration: float = 0.0
+    The kinematic body below backs the emulator; the physics twin can stand in for it.
+    """
+
+    def move_to(self, goal: float, duration: float, now: float) -> None: ...
+
+    def hold(self, now: float) -> None: ...
+
+    def sample(self, now: float) -> tuple[float, float]: ...
+
+
+class KinematicJoint:
+    """Moves linearly from where it is to the goal in the given time."""
+
+    def __init__(self, position: float = 2048.0) -> None:
+        self._start = self._goal = position
+        self._started = self._duration = 0.0
 
     def sample(self, now: float) -> tuple[float, float]:
         """(position ticks, velocity ticks/s) at `now`."""
-        if self.duration <= 0 or now >= self.started + self.duration:
-            return self.goal, 0.0
-        fraction = max(0.0, (now - self.started) / self.duration)
-        return self.start + (self.goal - self.start) * fraction, (self.goal - self.start) / self.duration
+        if self._duration <= 0 or now >= self._started + self._duration:
+            return self._goal, 0.0
+        fraction = max(0.0, (now - self._started) / self._duration)
+        return (self._start + (self._goal - self._start) * fraction,
+                (self._goal - self._start) / self._duration)
+
+    def move_to(self, goal: float, duration: float, now: float) -> None:
+        self._start, _ = self.sample(now)
+        self._goal, self._started, self._duration = goal, now, duration
+
+    def hold(self, now: float) -> None:
+        self.move_to(self.sample(now)[0], 0.0, now)
 
 
 class VirtualServo:
-    def __init__(self, spec: ServoSpec) -> None:
+    def __init__(self, spec: ServoSpec, body: JointBody | None = None) -> None:
         self.spec = spec
         self.table = TABLES[spec.model]
         self.memory = self._fresh_memory()
-        self.motion = JointMotion()
+        self.body: JointBody = body or KinematicJoint()
         self.fault: Fault | None = None
         self.registered: tuple[int, bytes] | None = None
 
@@ -136,13 +156,13 @@ class VirtualServo:
     # -- time ---------------------------------------------------------------------------
 
     def update(self, now: float) -> None:
-        position, velocity = self.motion.sample(now)
+        position, velocity = self.body.sample(now)
         self._set("present_position", round(position))
         self._set("present_velocity", round(velocity * 60.0 / TICKS_PER_REVOLUTION / RPM_PER_VELOCITY_UNIT))
         self._set("moving", 1 if velocity else 0)
 
     def _start_motion(self, goal: int, now: float) -> None:
-        position, _ = self.motion.sample(now)
+        position, _ = self.body.sample(now)
         profile_velocity = self.get("profile_velocity")
         if self.get("drive_mode") & 0x04:  # time-based profile: the value is the duration in ms
             duration = profile_velocity / 1000.0
@@ -150,7 +170,7 @@ class VirtualServo:
             units = profile_velocity or self.get("velocity_limit") or 1
             ticks_per_s = units * RPM_PER_VELOCITY_UNIT * TICKS_PER_REVOLUTION / 60.0
             duration = abs(goal - position) / ticks_per_s
-        self.motion = JointMotion(position, float(goal), now, duration)
+        self.body.move_to(float(goal), duration, now)
 
     # -- access -------------------------------------------------------------------------
 
@@ -191,20 +211,18 @@ class VirtualServo:
         self.memory[address : address + len(data)] = data
         if self.get("torque_enable") and not before_torque:
             # Enabling torque holds the servo where it is.
-            position, _ = self.motion.sample(now)
-            self._set("goal_position", round(position))
-            self.motion = JointMotion(position, position, now, 0.0)
+            self._set("goal_position", round(self.body.sample(now)[0]))
+            self.body.hold(now)
         goal_item = self.table["goal_position"]
         if address <= goal_item.address < address + len(data) and self.get("torque_enable"):
             self._start_motion(self.get("goal_position"), now)
         return 0
 
     def reboot(self, now: float) -> None:
-        position, _ = self.motion.sample(now)
         eeprom = bytes(self.memory[:EEPROM_END])
         self.memory = self.table.defaults()
         self.memory[:EEPROM_END] = eeprom
-        self.motion = JointMotion(position, position, now, 0.0)
+        self.body.hold(now)
         self.update(now)
 
     def factory_reset(self, mode: int, now: float) -> None:

@@ -13,6 +13,7 @@ from firmware_bridge.protocols.dynamixel.control_table import Model
 from sim_twin.firmware.virtual_dynamixel import (
     LOCOBOT_WX250S,
     Fault,
+    KinematicJoint,
     ServoSpec,
     VirtualDynamixelBus,
 )
@@ -36,8 +37,7 @@ def test_sync_read_of_eleven_servos_returns_their_positions() -> None:
     specs = tuple(ServoSpec(i, Model.XM430_W350) for i in range(1, 12))
     with VirtualDynamixelBus(specs) as virtual:
         for i, servo in enumerate(virtual.servos):
-            servo._set("present_position", 1000 + 100 * i)
-            servo.motion.goal = servo.motion.start = 1000 + 100 * i
+            servo.body = KinematicJoint(1000 + 100 * i)  # where each joint happens to stand
         with SerialLink(SerialConfig(virtual.path, baud=1_000_000)) as link:
             positions = d.DynamixelBus(link).sync_read(132, 4, range(1, 12))
     assert {i: struct.unpack("<i", v)[0] for i, v in positions.items()} == {

@@ -3,58 +3,16 @@
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
-import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+from peers import Peer
 
 from firmware_bridge.bus.profiles import PORT_ENV, SessionProfile, free_port
 
 SUPPORT = Path(__file__).parent / "support"
-
-
-class Peer:
-    """A subprocess whose stdout lines are collected in the background."""
-
-    def __init__(self, args: list[str], env: dict[str, str]) -> None:
-        self.process = subprocess.Popen(
-            args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
-        )
-        self.lines: list[str] = []
-        self._ready = threading.Event()
-        self._changed = threading.Condition()
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self) -> None:
-        assert self.process.stdout is not None
-        for line in self.process.stdout:
-            with self._changed:
-                self.lines.append(line.rstrip("\n"))
-                self._changed.notify_all()
-            if line.startswith("ready"):
-                self._ready.set()
-
-    def wait_ready(self, timeout: float = 30.0) -> None:
-        if not self._ready.wait(timeout):
-            raise AssertionError(f"peer not ready: {self.stderr_text()}")
-
-    def wait_lines(self, predicate: Callable[[list[str]], bool], timeout: float) -> bool:
-        with self._changed:
-            return self._changed.wait_for(lambda: predicate(self.lines), timeout)
-
-    def stderr_text(self) -> str:
-        if self.process.poll() is None:
-            return "(still running)"
-        assert self.process.stderr is not None
-        return self.process.stderr.read()
-
-    def stop(self) -> None:
-        if self.process.poll() is None:
-            self.process.kill()
-        self.process.wait(10)
 
 
 @pytest.fixture
@@ -89,3 +47,20 @@ def spawn(bus_port: int) -> Iterator[Callable[..., Peer]]:
     yield start
     for peer in peers:
         peer.stop()
+
+
+@pytest.fixture
+def start_driver(bus_port: int) -> Iterator[Callable[..., Peer]]:
+    """Start `python -m drivers.locobot.run DRIVER --config FILE` on this test's bus."""
+    peers: list[Peer] = []
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+    def start(driver: str, config: Path) -> Peer:
+        peer = Peer([sys.executable, "-m", "drivers.locobot.run", driver, "--config", str(config),
+                     "--port", str(bus_port)], env)
+        peers.append(peer)
+        return peer
+
+    yield start
+    for peer in peers:
+        peer.terminate()

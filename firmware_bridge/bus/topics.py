@@ -19,6 +19,7 @@ from firmware_bridge.bus.messages import (
     BaseSensors,
     BaseStatus,
     CompressedImage,
+    DriverStatus,
     EmergencyStop,
     EventBoundary,
     GroundTruth,
@@ -42,12 +43,14 @@ class Topic(enum.StrEnum):
 
     CAMERA_COLOR = "camera/color"
     CAMERA_COLOR_JPEG = "camera/color_jpeg"
+    CAMERA_STATUS = "camera/status"
     BASE_CMD_VEL = "base/cmd_vel"
     BASE_ODOMETRY = "base/odometry"
     BASE_SENSORS = "base/sensors"
     BASE_STATUS = "base/status"
     ARM_JOINT_STATES = "arm/joint_states"
     ARM_JOINT_COMMAND = "arm/joint_command"
+    ARM_STATUS = "arm/status"
     PAN_TILT_COMMAND = "pan_tilt/command"
     SAFETY_ESTOP = "safety/estop"
     AGENT_EVENTS = "agent/events"
@@ -130,6 +133,8 @@ REGISTRY: tuple[TopicSpec, ...] = (
               "Colour frames, uncompressed (foxglove.RawImage, rgb8)."),
     TopicSpec(Topic.CAMERA_COLOR_JPEG, CompressedImage, _CAMERA, Role.CAMERA, 30.0,
               "Colour frames as JPEG (foxglove.CompressedImage), for recording and remote viewing."),
+    TopicSpec(Topic.CAMERA_STATUS, DriverStatus, _INFO, Role.CAMERA, 1.0,
+              "Camera driver health: measured frame rate, reconnects, faults."),
     TopicSpec(Topic.BASE_CMD_VEL, VelocityCommand, _COMMAND, Role.AGENT, 30.0,
               "Velocity command for the base; the driver stops it when these stop for 0.5 s."),
     TopicSpec(Topic.BASE_ODOMETRY, Odometry, _STREAM, Role.BASE, 50.0,
@@ -142,6 +147,8 @@ REGISTRY: tuple[TopicSpec, ...] = (
               "Positions, velocities and currents of the arm and pan/tilt servos."),
     TopicSpec(Topic.ARM_JOINT_COMMAND, JointCommand, _COMMAND, Role.AGENT, None,
               "Goal positions for arm joints."),
+    TopicSpec(Topic.ARM_STATUS, DriverStatus, _INFO, Role.ARM, 1.0,
+              "Arm driver health: joint-state rate, missing servos, hardware errors, rejected commands."),
     TopicSpec(Topic.PAN_TILT_COMMAND, PanTiltCommand, _COMMAND, Role.AGENT, None,
               "Goal angles for the camera's pan/tilt head."),
     TopicSpec(Topic.SAFETY_ESTOP, EmergencyStop,

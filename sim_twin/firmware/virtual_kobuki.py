@@ -10,6 +10,7 @@ Base Control when commands stop: stopping is the driver's job.
 from __future__ import annotations
 
 import math
+from collections import deque
 import threading
 import time
 from dataclasses import dataclass, field
@@ -44,6 +45,8 @@ class KobukiFirmwareState:
     gains: k.ControllerInfo = field(default_factory=lambda: k.ControllerInfo(False, 100.0, 0.1, 2.0))
     commands_received: int = 0
     base_controls_received: int = 0
+    #: (monotonic time, command) of the latest Base Controls, for tests and benchmarks.
+    base_control_log: deque[tuple[float, k.BaseControl]] = field(default_factory=lambda: deque(maxlen=2000))
 
 
 def _wrap16(value: float) -> int:
@@ -108,6 +111,7 @@ class VirtualKobuki(EmulatedDevice):
             if isinstance(command, k.BaseControl):
                 self.state.base_control = command
                 self.state.base_controls_received += 1
+                self.state.base_control_log.append((time.monotonic(), command))
                 self.body.set_wheel_speeds(*k.speed_radius_to_wheels(command.speed, command.radius))
             elif isinstance(command, k.RequestExtra):
                 self._pending_extra |= command.flags

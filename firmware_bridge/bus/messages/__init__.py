@@ -8,6 +8,8 @@ from firmware_bridge.bus.messages.structured import (
     BaseSensors,
     BaseStatus,
     ChargerState,
+    DriverState,
+    DriverStatus,
     EmergencyStop,
     EventBoundary,
     GroundTruth,
@@ -28,7 +30,8 @@ Message = JsonMessage | RawImage | CompressedImage
 
 __all__ = [
     "AgentState", "AgentStatus", "BaseSensors", "BaseStatus", "ChargerState", "CompressedImage",
-    "EmergencyStop", "EventBoundary", "GroundTruth", "Header", "JointCommand", "JointStates",
+    "DriverState", "DriverStatus", "EmergencyStop", "EventBoundary", "GroundTruth", "Header",
+    "JointCommand", "JointStates",
     "JsonMessage", "Keyframe", "LeftCentreRight", "LeftRight", "LinkState", "Message",
     "Odometry", "PanTiltCommand", "Pose2D", "RawImage", "VelocityCommand",
 ]

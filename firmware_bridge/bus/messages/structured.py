@@ -101,6 +101,32 @@ class BaseStatus(JsonMessage):
             object.__setattr__(self, "counters", {})
 
 
+class DriverState(enum.StrEnum):
+    STARTING = "starting"
+    RUNNING = "running"
+    DEGRADED = "degraded"  # running with faults
+    DISCONNECTED = "disconnected"
+    FAILED = "failed"
+
+
+@dataclass(**_MESSAGE)
+class DriverStatus(JsonMessage):
+    """Health of a driver (arm, camera): state, achieved rate, counters and active faults."""
+
+    SCHEMA_NAME = "ease.DriverStatus"
+    header: Header = Header()
+    driver: str = constrained(maxLength=64)
+    state: DriverState
+    rate_hz: float = constrained(0.0, minimum=0.0)
+    counters: dict[str, int] = constrained(default=None, maxProperties=64)
+    faults: tuple[str, ...] = constrained((), maxItems=64)
+    detail: str = constrained("", maxLength=512)
+
+    def __post_init__(self) -> None:
+        if self.counters is None:
+            object.__setattr__(self, "counters", {})
+
+
 @dataclass(**_MESSAGE)
 class JointStates(JsonMessage):
     """Positions (rad), velocities (rad/s) and efforts (A) of named servos, index-aligned."""

@@ -1,0 +1,93 @@
+"""One driver as its own process: `python -m drivers.locobot.run DRIVER --config FILE`.
+
+DRIVER is `base`, `arm`, `camera` or `emulator` (the emulated firmware for a config whose
+[emulator] is enabled). `ease drive` starts one of these per configured driver. Each joins the
+bus with a liveliness token, stops safely on SIGINT or SIGTERM, and exits with 0 after a clean
+stop, 2 for a config it cannot use, 3 when its device refuses to work (and says why).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from drivers.locobot.config import ConfigError, DriveConfig, load_drive_config
+from drivers.locobot.errors import DeviceRefused
+from firmware_bridge.bus.node import Node
+from firmware_bridge.bus.profiles import ProfileError, profile_by_name
+
+EXIT_CONFIG, EXIT_DEVICE = 2, 3
+DRIVERS = ("base", "arm", "camera", "emulator")
+log = logging.getLogger("drivers.locobot")
+
+
+def _make_driver(name: str, node: Node, config: DriveConfig):  # type: ignore[no-untyped-def]
+    if name == "base":
+        from drivers.locobot.config import CanopenBaseConfig
+
+        if isinstance(config.base, CanopenBaseConfig):
+            from drivers.locobot.base_canopen import CanopenBaseDriver
+
+            return CanopenBaseDriver(node, config.base)
+        from drivers.locobot.base_kobuki import KobukiBaseDriver
+
+        return KobukiBaseDriver(node, config.base)  # type: ignore[arg-type]
+    if name == "arm":
+        from drivers.locobot.arm import ArmDriver
+
+        return ArmDriver(node, config.arm)  # type: ignore[arg-type]
+    if name == "camera":
+        from drivers.locobot.camera import CameraDriver
+
+        return CameraDriver(node, config.camera)  # type: ignore[arg-type]
+    from drivers.locobot.emulated_robot import EmulatedRobot
+
+    return EmulatedRobot(config)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m drivers.locobot.run")
+    parser.add_argument("driver", choices=DRIVERS)
+    parser.add_argument("--config", type=Path, required=True)
+    parser.add_argument("--robot", default="locobot")
+    parser.add_argument("--profile", default="local")
+    parser.add_argument("--port", type=int)
+    parser.add_argument("--log-level", default="info")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(),
+                        format=f"%(asctime)s {args.driver} %(levelname)s: %(message)s")
+    try:
+        config = load_drive_config(args.config)
+        if args.driver != "emulator" and getattr(config, args.driver) is None:
+            raise ConfigError(f"{args.config} has no [{args.driver}] section")
+        profile = profile_by_name(args.profile, port=args.port)
+    except (ConfigError, ProfileError) as exc:
+        print(f"{args.driver}: {exc}", file=sys.stderr)
+        return EXIT_CONFIG
+
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    with Node(f"{args.driver}_driver" if args.driver != "emulator" else "emulated_robot",
+              robot=args.robot, profile=profile) as node:
+        try:
+            driver = _make_driver(args.driver, node, config)
+        except DeviceRefused as exc:
+            print(f"{args.driver}: {exc}", file=sys.stderr)
+            return EXIT_DEVICE
+        try:
+            driver.run(stop)
+        except DeviceRefused as exc:
+            print(f"{args.driver}: {exc}", file=sys.stderr)
+            return EXIT_DEVICE
+        finally:
+            driver.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

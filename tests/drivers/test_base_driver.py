@@ -1,0 +1,176 @@
+"""The Kobuki base driver as its own process, against the virtual Kobuki on a real pty."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+
+from firmware_bridge.bus.messages import EmergencyStop, LinkState, VelocityCommand
+from firmware_bridge.bus.node import Node
+from firmware_bridge.bus.profiles import open_session
+from firmware_bridge.bus.topics import Topic, spec
+from sim_twin.firmware.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
+
+pytestmark = pytest.mark.integration
+
+
+@pytest.fixture
+def kobuki(tmp_path: Path):
+    with VirtualKobuki(VirtualKobukiConfig(link=tmp_path / "kobuki")) as robot:
+        yield robot
+
+
+@pytest.fixture
+def base(kobuki, start_driver, tmp_path: Path, profile):
+    config = tmp_path / "drive.toml"
+    config.write_text(f'[base]\ntype = "kobuki"\nport = "{kobuki.path}"\nreconnect_period_s = 0.5\n')
+    driver = start_driver("base", config)
+    with Node("test_operator", profile=profile) as node:
+        status = node.subscribe(Topic.BASE_STATUS, newest_only=True)
+        assert wait_for(lambda: latest_link(status) is LinkState.ALIVE, 20), driver.stderr_text()
+        yield Base(node, kobuki, status)
+
+
+def latest_link(status) -> LinkState | None:
+    item = status.recv(timeout=0.2)
+    return item.message.link if item else None
+
+
+def wait_for(predicate, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+class Base:
+    def __init__(self, node: Node, robot: VirtualKobuki, status) -> None:
+        self.node, self.robot, self.status = node, robot, status
+        self.commands = node.publisher(Topic.BASE_CMD_VEL)
+        self.estop = node.publisher(Topic.SAFETY_ESTOP)
+
+    def drive(self, linear: float, angular: float, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.commands.publish(VelocityCommand(linear_x=linear, angular_z=angular, source="test"))
+            time.sleep(0.05)
+
+    @property
+    def speed(self) -> int:
+        return self.robot.state.base_control.speed
+
+    def status_now(self):
+        item = self.status.recv(timeout=3)
+        assert item is not None
+        return item.message
+
+
+def test_commanded_velocity_produces_matching_odometry(base: Base) -> None:
+    odometry = base.node.subscribe(Topic.BASE_ODOMETRY, newest_only=True)
+    base.drive(0.2, 0.0, 2.5)
+    item = odometry.recv(timeout=2)
+    assert item is not None
+    assert item.message.linear_x == pytest.approx(0.2, abs=0.02)
+    assert item.message.x == pytest.approx(base.robot.body.x, abs=0.02)
+    assert item.message.x > 0.25  # ramped up at 0.3 m/s^2, then 0.2 m/s
+
+
+def test_watchdog_stops_the_base_after_silence(base: Base) -> None:
+    base.drive(0.2, 0.0, 1.5)
+    assert base.speed > 0
+    silent_from = time.monotonic()
+    assert wait_for(lambda: base.speed == 0, 5)
+    stopped = next(t for t, c in base.robot.state.base_control_log if t > silent_from and c.speed == 0)
+    assert stopped - silent_from > 0.3  # not before the 0.5 s watchdog (less the last command's age)
+    assert base.status_now().counters["watchdog_stops"] >= 1
+
+
+def test_bumper_refuses_forward_but_lets_the_base_back_off(base: Base) -> None:
+    base.robot.body.bumper = 0x02
+    base.drive(0.2, 0.0, 1.0)
+    assert base.speed == 0
+    base.drive(-0.1, 0.0, 1.0)
+    assert base.speed < 0
+    assert any("bumper" in f for f in base.status_now().faults)
+
+
+@pytest.mark.parametrize("hazard", ["cliff", "wheel_drop"])
+def test_cliff_or_wheel_drop_stops_and_refuses_until_cleared(base: Base, hazard: str) -> None:
+    base.drive(0.2, 0.0, 1.0)
+    assert base.speed > 0
+    setattr(base.robot.body, hazard, 0x01)
+    base.drive(0.2, 0.0, 0.6)
+    assert base.speed == 0
+    setattr(base.robot.body, hazard, 0)
+    time.sleep(0.2)
+    assert base.speed == 0  # cleared, but nothing newer than the clearing has come
+    base.drive(0.2, 0.0, 1.0)
+    assert base.speed > 0
+
+
+def test_emergency_stop_latches_until_released(base: Base) -> None:
+    base.drive(0.2, 0.0, 1.0)
+    base.estop.publish(EmergencyStop(engaged=True, source="test", reason="hand on the button"))
+    base.drive(0.2, 0.0, 1.0)
+    assert base.speed == 0
+    status = base.status_now()
+    assert status.estop_latched and any("hand on the button" in f for f in status.faults)
+    base.estop.publish(EmergencyStop(engaged=False, source="test"))
+    base.drive(0.2, 0.0, 1.0)
+    assert base.speed > 0
+
+
+def test_malformed_commands_are_rejected_counted_and_never_executed(base: Base, profile) -> None:
+    raw = open_session(profile)
+    try:
+        key = spec(Topic.BASE_CMD_VEL).key()
+        for payload in (b'{"linear_x": NaN}', b"\xff" * 10,
+                        b'{"header":{"stamp_ns":1,"seq":1},"linear_x":1e999,"angular_z":0,"source":""}'):
+            for _ in range(5):
+                raw.put(key, payload)
+                time.sleep(0.05)
+    finally:
+        raw.close()
+    time.sleep(1.2)
+    assert base.speed == 0 and base.robot.body.x == 0.0
+    assert wait_for(lambda: base.status_now().counters["rejected_commands"] >= 10, 5)
+
+
+def test_unplugging_the_base_reconnects_and_waits_for_a_fresh_command(base: Base) -> None:
+    base.drive(0.2, 0.0, 1.0)
+    base.robot.pty.unplug()
+    assert wait_for(lambda: latest_link(base.status) is LinkState.DISCONNECTED, 10)
+    base.robot.pty.replug()
+    assert wait_for(lambda: latest_link(base.status) is LinkState.ALIVE, 15)
+    time.sleep(0.3)
+    assert base.speed == 0
+    base.drive(0.2, 0.0, 1.0)
+    assert base.speed > 0
+    assert base.status_now().counters["reconnects"] >= 1
+
+
+def test_incompatible_firmware_is_refused_with_a_reason(tmp_path: Path, start_driver) -> None:
+    config = VirtualKobukiConfig(link=tmp_path / "kobuki", firmware_version=(2, 0, 0))
+    with VirtualKobuki(config) as robot:
+        drive = tmp_path / "drive.toml"
+        drive.write_text(f'[base]\nport = "{robot.path}"\n')
+        driver = start_driver("base", drive)
+        assert driver.process.wait(30) == 3
+        assert "firmware 2.0.0" in driver.stderr_text() and "needs firmware 1.x" in driver.stderr_text()
+
+
+def test_a_missing_device_is_reported_and_retried(tmp_path: Path, start_driver, profile) -> None:
+    drive = tmp_path / "drive.toml"
+    drive.write_text(f'[base]\nport = "{tmp_path / "kobuki"}"\nreconnect_period_s = 0.5\n')
+    start_driver("base", drive)
+    with Node("watcher", profile=profile) as node:
+        status = node.subscribe(Topic.BASE_STATUS, newest_only=True)
+        item = status.recv(timeout=20)
+        assert item is not None and item.message.link is LinkState.DISCONNECTED
+        assert any("does not exist" in f and "udev rule" in f for f in item.message.faults)
+        with VirtualKobuki(VirtualKobukiConfig(link=tmp_path / "kobuki")):
+            assert wait_for(lambda: latest_link(status) is LinkState.ALIVE, 15)

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
+from drivers.locobot.robots import LOCOBOT_WX250S, ArmModel
 from firmware_bridge.protocols.dynamixel import packets as p
 from firmware_bridge.protocols.dynamixel.control_table import (
     EEPROM_END,
@@ -35,6 +36,7 @@ from firmware_bridge.protocols.dynamixel.control_table import (
     TICKS_PER_REVOLUTION,
     Access,
     Model,
+    radians_to_ticks,
 )
 from firmware_bridge.protocols.dynamixel.errors import HardwareError
 from sim_twin.firmware.emulator import EmulatedDevice
@@ -60,22 +62,22 @@ class ServoSpec:
     max_position: int = 4095
 
 
-XM, XL, XL2 = Model.XM430_W350, Model.XL430_W250, Model.XL430_2_W250
+def servos_of(arm: ArmModel) -> tuple[ServoSpec, ...]:
+    """The servos a LoCoBot arm variant has on its bus, shadows included, from its description."""
+    specs = []
+    for joint in arm.joints:
+        # EEPROM keeps the limits a robot was set up with; the driver writes them again at start.
+        limits = {"min_position": radians_to_ticks(joint.min_rad),
+                  "max_position": radians_to_ticks(joint.max_rad)}
+        specs.append(ServoSpec(joint.servo_id, joint.model, joint.name,
+                               drive_mode=1 if joint.reverse else 0, **limits))
+        specs += [ServoSpec(shadow, joint.model, f"{joint.name}_shadow", secondary_id=joint.servo_id,
+                            drive_mode=1, **limits) for shadow in joint.shadow_ids]
+    return tuple(sorted(specs, key=lambda spec: spec.id))
+
 
 #: The LoCoBot wx250s bus: the arm with two shadow servos, the gripper, and the 2XL430 pan/tilt.
-LOCOBOT_WX250S: tuple[ServoSpec, ...] = (
-    ServoSpec(1, XM, "waist"),
-    ServoSpec(2, XM, "shoulder", min_position=819, max_position=3345),
-    ServoSpec(3, XM, "shoulder_shadow", secondary_id=2, drive_mode=1, min_position=819, max_position=3345),
-    ServoSpec(4, XM, "elbow", min_position=648, max_position=3094),
-    ServoSpec(5, XM, "elbow_shadow", secondary_id=4, drive_mode=1, min_position=648, max_position=3094),
-    ServoSpec(6, XM, "forearm_roll"),
-    ServoSpec(7, XM, "wrist_angle", drive_mode=1, min_position=910, max_position=3447),
-    ServoSpec(8, XL, "wrist_rotate"),
-    ServoSpec(9, XL, "gripper"),
-    ServoSpec(10, XL2, "pan", min_position=1024, max_position=3072),
-    ServoSpec(11, XL2, "tilt", drive_mode=1, min_position=1024, max_position=3072),
-)
+LOCOBOT_WX250S_SERVOS = servos_of(LOCOBOT_WX250S)
 
 
 class JointBody(Protocol):
@@ -254,7 +256,7 @@ class VirtualDynamixelBus(EmulatedDevice):
     THREAD_NAME = "virtual-dynamixel"
 
     def __init__(
-        self, servos: tuple[ServoSpec, ...] = LOCOBOT_WX250S, link: str | Path | None = None
+        self, servos: tuple[ServoSpec, ...] = LOCOBOT_WX250S_SERVOS, link: str | Path | None = None
     ) -> None:
         super().__init__()
         self.servos = [VirtualServo(spec) for spec in servos]

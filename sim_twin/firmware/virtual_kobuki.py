@@ -10,9 +10,9 @@ Base Control when commands stop: stopping is the driver's job.
 from __future__ import annotations
 
 import math
-from collections import deque
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 

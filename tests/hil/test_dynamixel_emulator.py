@@ -11,19 +11,19 @@ from firmware_bridge.links.serial import SerialConfig, SerialLink
 from firmware_bridge.protocols import dynamixel as d
 from firmware_bridge.protocols.dynamixel.control_table import Model
 from sim_twin.firmware.virtual_dynamixel import (
-    LOCOBOT_WX250S,
+    LOCOBOT_WX250S_SERVOS,
     Fault,
     KinematicJoint,
     ServoSpec,
     VirtualDynamixelBus,
 )
 
-ANSWERING = [s.id for s in LOCOBOT_WX250S if s.secondary_id == 255]
+ANSWERING = [s.id for s in LOCOBOT_WX250S_SERVOS if s.secondary_id == 255]
 
 
 @pytest.fixture
 def locobot():
-    with VirtualDynamixelBus(LOCOBOT_WX250S) as virtual:
+    with VirtualDynamixelBus(LOCOBOT_WX250S_SERVOS) as virtual:
         link = SerialLink(SerialConfig(virtual.path, baud=1_000_000)).open()
         yield virtual, d.DynamixelBus(link, latency_timer_ms=4.0)
         link.close()

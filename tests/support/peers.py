@@ -8,17 +8,25 @@ from collections.abc import Callable
 
 
 class Peer:
-    """A subprocess whose stdout lines are collected in the background."""
+    """A subprocess whose stdout lines and stderr are collected in the background (so a chatty
+    process never blocks on a full pipe)."""
 
     def __init__(self, args: list[str], env: dict[str, str]) -> None:
         self.process = subprocess.Popen(
             args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
         )
         self.lines: list[str] = []
-        self._stderr: str | None = None
+        self._stderr_lines: list[str] = []
         self._ready = threading.Event()
         self._changed = threading.Condition()
         threading.Thread(target=self._read, daemon=True).start()
+        self._stderr_reader = threading.Thread(target=self._read_stderr, daemon=True)
+        self._stderr_reader.start()
+
+    def _read_stderr(self) -> None:
+        assert self.process.stderr is not None
+        for line in self.process.stderr:
+            self._stderr_lines.append(line)
 
     def _read(self) -> None:
         assert self.process.stdout is not None
@@ -38,13 +46,10 @@ class Peer:
             return self._changed.wait_for(lambda: predicate(self.lines), timeout)
 
     def stderr_text(self) -> str:
-        """Everything the process wrote to stderr, once it has ended."""
-        if self.process.poll() is None:
-            return "(still running)"
-        if self._stderr is None:
-            assert self.process.stderr is not None
-            self._stderr = self.process.stderr.read()
-        return self._stderr
+        """What the process has written to stderr so far (all of it once it has ended)."""
+        if self.process.poll() is not None:
+            self._stderr_reader.join(5)
+        return "".join(self._stderr_lines)
 
     def stop(self) -> None:
         if self.process.poll() is None:

@@ -1,0 +1,245 @@
+"""The arm and pan/tilt driver: Dynamixel servos in, joint states out, checked commands back.
+
+At start it pings every servo of the configured arm (shadows included) and refuses to run with
+a list of the missing ones; then, torque off, it sets operating mode, drive mode, profiles and
+position limits, and turns torque on. Every cycle one sync read brings current, velocity and
+position of every joint; a joint command is checked against every joint's limits and goes out
+as one sync write, or not at all. On shutdown the arm goes to its sleep pose and torque off.
+"""
+
+from __future__ import annotations
+
+import logging
+import struct
+import threading
+import time
+
+from drivers.locobot.config import DYNAMIXEL_UDEV_HINT, ArmConfig
+from drivers.locobot.errors import DeviceRefused
+from drivers.locobot.robots import MODELS, ArmModel, JointSpec
+from firmware_bridge.bus.messages import DriverState, DriverStatus, JointStates
+from firmware_bridge.bus.node import Node
+from firmware_bridge.bus.topics import Topic
+from firmware_bridge.links.serial import SerialConfig, SerialLink, SerialLinkError
+from firmware_bridge.protocols import dynamixel as d
+from firmware_bridge.protocols.dynamixel.control_table import (
+    Model,
+    current_units_to_amperes,
+    radians_to_ticks,
+    ticks_to_radians,
+    velocity_units_to_rad_s,
+)
+
+log = logging.getLogger(__name__)
+
+# One sync read covers Present Current/Load (126, 2), Velocity (128, 4) and Position (132, 4).
+STATE_ADDRESS, STATE_LENGTH = 126, 10
+ADDR = {"operating_mode": 11, "drive_mode": 10, "max_position": 48, "min_position": 52,
+        "torque": 64, "profile_acceleration": 108, "profile_velocity": 112, "goal_position": 116,
+        "hardware_error": 70}
+POSITION_MODE = 3
+TIME_BASED_PROFILE = 0x04
+ARM_PROFILE_MS, ARM_ACCELERATION_MS = 2000, 300  # Interbotix defaults (time-based)
+HEAD_PROFILE, HEAD_ACCELERATION = 131, 15  # Interbotix defaults (velocity-based)
+SLEEP_TIMEOUT_S = 3.0
+
+
+class JointCommandError(ValueError):
+    """A joint command that cannot be executed; nothing was sent."""
+
+
+def _i32(value: int) -> bytes:
+    return struct.pack("<i", value)
+
+
+class ArmDriver:
+    def __init__(self, node: Node, config: ArmConfig) -> None:
+        if config.model not in MODELS:
+            raise DeviceRefused(f"unknown arm model {config.model!r}; known: {', '.join(MODELS)}")
+        self.node = node
+        self.config = config
+        self.arm: ArmModel = MODELS[config.model]
+        self.link = SerialLink(SerialConfig(config.port, config.baud, udev_hint=DYNAMIXEL_UDEV_HINT))
+        try:
+            self.link.open()
+        except SerialLinkError as exc:
+            raise DeviceRefused(str(exc)) from None
+        self.bus = d.DynamixelBus(self.link, latency_timer_ms=config.latency_timer_ms)
+        self.joint_commands = node.subscribe(Topic.ARM_JOINT_COMMAND, capacity=32)
+        self.pan_tilt_commands = node.subscribe(Topic.PAN_TILT_COMMAND, capacity=32)
+        self._states_out = node.publisher(Topic.ARM_JOINT_STATES)
+        self._status_out = node.publisher(Topic.ARM_STATUS)
+        self.counters = {"cycles": 0, "sync_read_failures": 0, "commands": 0, "rejected_commands": 0}
+        self.faults: dict[str, str] = {}
+        self.last_rejection = ""
+        self._cycle_times: list[float] = []
+        self._next_status = 0.0
+        self._next_health = 0.0
+        self._master_ids = [j.servo_id for j in self.arm.joints]
+        self.start_up()
+
+    # -- start-up -------------------------------------------------------------------------
+
+    def start_up(self) -> None:
+        missing = []
+        for servo_id in self.arm.all_servo_ids:
+            try:
+                self.bus.ping(servo_id)
+            except d.DynamixelError:
+                missing.append(servo_id)
+        if missing:
+            names = {j.servo_id: j.name for j in self.arm.joints}
+            names.update({s: f"{j.name} shadow" for j in self.arm.joints for s in j.shadow_ids})
+            listed = ", ".join(f"{i} ({names[i]})" for i in missing)
+            raise DeviceRefused(f"servos missing on {self.config.port}: {listed}; check power, "
+                                f"cabling and ids ({self.arm.name} needs {self.arm.all_servo_ids})")
+        self.bus.write_no_reply(d.write_packet(d.BROADCAST_ID, ADDR["torque"], b"\x00"))
+        for joint in self.arm.joints:
+            self._configure(joint)
+        self.set_torque(True)
+        log.info("%s ready: %d joints on %s", self.arm.name, len(self.arm.joints), self.config.port)
+
+    def _configure(self, joint: JointSpec) -> None:
+        write = self.bus.write
+        drive_mode = (0x01 if joint.reverse else 0) | (TIME_BASED_PROFILE if joint.time_based_profile else 0)
+        write(joint.servo_id, ADDR["operating_mode"], bytes([POSITION_MODE]))
+        write(joint.servo_id, ADDR["drive_mode"], bytes([drive_mode]))
+        write(joint.servo_id, ADDR["max_position"], _i32(radians_to_ticks(joint.max_rad)))
+        write(joint.servo_id, ADDR["min_position"], _i32(radians_to_ticks(joint.min_rad)))
+        profile, acceleration = ((ARM_PROFILE_MS, ARM_ACCELERATION_MS) if joint.time_based_profile
+                                 else (HEAD_PROFILE, HEAD_ACCELERATION))
+        write(joint.servo_id, ADDR["profile_velocity"], _i32(profile))
+        write(joint.servo_id, ADDR["profile_acceleration"], _i32(acceleration))
+
+    def set_torque(self, on: bool) -> None:
+        self.bus.sync_write(ADDR["torque"], 1, {i: bytes([1 if on else 0]) for i in self._master_ids})
+
+    # -- commands ---------------------------------------------------------------------------
+
+    def check(self, names: tuple[str, ...], positions: tuple[float, ...]) -> dict[JointSpec, int]:
+        """Goal ticks per joint, or JointCommandError naming the joint, value and limit."""
+        goals: dict[JointSpec, int] = {}
+        for name, value in zip(names, positions, strict=True):
+            try:
+                joint = self.arm.joint(name)
+            except KeyError:
+                raise JointCommandError(f"unknown joint {name!r}; {self.arm.name} has "
+                                        f"{', '.join(self.arm.names)}") from None
+            if not joint.within_limits(value):
+                raise JointCommandError(f"{name} = {value:.3f} rad is outside its limits "
+                                        f"[{joint.min_rad:.3f}, {joint.max_rad:.3f}] rad")
+            goals[joint] = radians_to_ticks(value)
+        return goals
+
+    def command(self, names: tuple[str, ...], positions: tuple[float, ...], duration: float | None) -> None:
+        self.counters["commands"] += 1
+        try:
+            goals = self.check(names, positions)
+        except JointCommandError as exc:
+            self.counters["rejected_commands"] += 1
+            self.last_rejection = str(exc)
+            log.warning("joint command rejected: %s", exc)
+            return
+        if duration is not None:
+            timed = {j.servo_id: _i32(round(duration * 1000)) for j in goals if j.time_based_profile}
+            if timed:
+                self.bus.sync_write(ADDR["profile_velocity"], 4, timed)
+        self.bus.sync_write(ADDR["goal_position"], 4, {j.servo_id: _i32(t) for j, t in goals.items()})
+
+    def _take_commands(self) -> None:
+        while (item := self.joint_commands.recv(timeout=0)) is not None:
+            message = item.message
+            self.command(message.names, message.positions, message.duration)
+        while (item := self.pan_tilt_commands.recv(timeout=0)) is not None:
+            self.command(("pan", "tilt"), (item.message.pan, item.message.tilt), None)
+
+    # -- the loop ---------------------------------------------------------------------------
+
+    def read_states(self) -> JointStates | None:
+        try:
+            raw = self.bus.sync_read(STATE_ADDRESS, STATE_LENGTH, self._master_ids)
+        except d.NoStatusPacketError as exc:
+            self.counters["sync_read_failures"] += 1
+            self.faults["no_status"] = str(exc)
+            return None
+        except d.StatusError as exc:
+            self.counters["sync_read_failures"] += 1
+            self.faults["status"] = str(exc)
+            return None
+        self.faults.pop("no_status", None)
+        self.faults.pop("status", None)
+        positions, velocities, efforts = [], [], []
+        for joint in self.arm.joints:
+            load, velocity, position = struct.unpack("<hii", raw[joint.servo_id])
+            positions.append(ticks_to_radians(position))
+            velocities.append(velocity_units_to_rad_s(velocity))
+            # XM430s measure current; the XL430s' load is not a current, so 0 stands for unknown.
+            efforts.append(current_units_to_amperes(load) if joint.model is Model.XM430_W350 else 0.0)
+        return JointStates(names=self.arm.names, positions=tuple(positions),
+                           velocities=tuple(velocities), efforts=tuple(efforts))
+
+    def _check_health(self, now: float) -> None:
+        if now < self._next_health:
+            return
+        self._next_health = now + 1.0
+        for servo_id in list(self.bus.alerts):
+            try:
+                error = self.bus.hardware_error(servo_id)
+            except d.DynamixelError:
+                continue
+            name = next(j.name for j in self.arm.joints if j.servo_id == servo_id)
+            flags = ", ".join(f.name.lower() for f in d.HardwareError if f & error) or "alert"
+            self.faults[f"hardware_{servo_id}"] = f"servo {servo_id} ({name}): hardware error: {flags}"
+        for key in [k for k in self.faults if k.startswith("hardware_")]:
+            if int(key.split("_")[1]) not in self.bus.alerts:
+                del self.faults[key]
+
+    def run(self, stop: threading.Event) -> None:
+        period = 1.0 / self.config.rate_hz
+        next_tick = time.monotonic()
+        while not stop.is_set():
+            self._take_commands()
+            states = self.read_states()
+            now = time.monotonic()
+            if states is not None:
+                self._states_out.publish(states)
+                self.counters["cycles"] += 1
+                self._cycle_times.append(now)
+            self._check_health(now)
+            self._publish_status(now)
+            next_tick += period
+            delay = next_tick - time.monotonic()
+            if delay > 0:
+                stop.wait(delay)
+            else:
+                next_tick = time.monotonic()
+
+    def _publish_status(self, now: float, force: bool = False) -> None:
+        if now < self._next_status and not force:
+            return
+        self._next_status = now + 1.0
+        recent = [t for t in self._cycle_times if t > now - 2.0]
+        self._cycle_times = recent
+        rate = (len(recent) - 1) / (recent[-1] - recent[0]) if len(recent) > 1 else 0.0
+        self._status_out.publish(DriverStatus(
+            driver="arm", state=DriverState.DEGRADED if self.faults else DriverState.RUNNING,
+            rate_hz=rate, counters={**self.counters, "retries": self.bus.stats.retries},
+            faults=tuple(self.faults.values())[:64], detail=self.last_rejection[:512]))
+
+    def shutdown(self) -> None:
+        """Sleep pose, then torque off; the servos must not drop the arm where it stands."""
+        try:
+            sleep = {j.servo_id: _i32(radians_to_ticks(j.sleep_rad)) for j in self.arm.joints}
+            self.bus.sync_write(ADDR["goal_position"], 4, sleep)
+            deadline = time.monotonic() + SLEEP_TIMEOUT_S
+            while time.monotonic() < deadline:
+                states = self.read_states()
+                if states and all(abs(p - j.sleep_rad) < 0.05
+                                  for p, j in zip(states.positions, self.arm.joints, strict=True)):
+                    break
+                time.sleep(0.05)
+            self.set_torque(False)
+        except (d.DynamixelError, SerialLinkError) as exc:
+            log.warning("arm shutdown incomplete: %s", exc)
+        self._publish_status(time.monotonic(), force=True)
+        self.link.close()

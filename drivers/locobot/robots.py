@@ -1,0 +1,84 @@
+"""LoCoBot arm variants: servo ids, models, joint limits and sleep poses.
+
+locobot_wx250s is from the reference (Interbotix interbotix_ros_rovers). locobot_wx200 follows
+the Interbotix WidowX 200 (all XL430-W250, one shoulder shadow): UNVERIFIED on hardware here,
+so its limits are kept inside the wx250s ones where they differ.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from firmware_bridge.protocols.dynamixel.control_table import Model
+
+XM, XL, XL2 = Model.XM430_W350, Model.XL430_W250, Model.XL430_2_W250
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    name: str
+    servo_id: int
+    model: Model
+    min_rad: float
+    max_rad: float
+    sleep_rad: float = 0.0
+    #: Servos that follow this one (Secondary ID = servo_id), each with its own id and model.
+    shadow_ids: tuple[int, ...] = ()
+    #: Drive Mode bit 0: the servo turns the other way (tilt and wrist angle on the LoCoBot).
+    reverse: bool = False
+    #: Arm joints use a time-based profile; the pan/tilt head a velocity-based one.
+    time_based_profile: bool = True
+
+    def within_limits(self, radians: float) -> bool:
+        return self.min_rad <= radians <= self.max_rad
+
+
+@dataclass(frozen=True)
+class ArmModel:
+    name: str
+    joints: tuple[JointSpec, ...]
+
+    def joint(self, name: str) -> JointSpec:
+        for joint in self.joints:
+            if joint.name == name:
+                return joint
+        raise KeyError(name)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.joints)
+
+    @property
+    def all_servo_ids(self) -> list[int]:
+        return sorted([j.servo_id for j in self.joints] + [s for j in self.joints for s in j.shadow_ids])
+
+
+_ALMOST_PI = math.radians(179.0)
+_PAN = math.radians(90.0)
+_TILT_MIN, _TILT_MAX = math.radians(-90.0), math.radians(75.0)
+
+LOCOBOT_WX250S = ArmModel("locobot_wx250s", (
+    JointSpec("waist", 1, XM, -_ALMOST_PI, _ALMOST_PI),
+    JointSpec("shoulder", 2, XM, math.radians(-108), math.radians(114), -1.1, shadow_ids=(3,)),
+    JointSpec("elbow", 4, XM, math.radians(-123), math.radians(92), 1.55, shadow_ids=(5,)),
+    JointSpec("forearm_roll", 6, XM, -_ALMOST_PI, _ALMOST_PI),
+    JointSpec("wrist_angle", 7, XM, math.radians(-100), math.radians(123), 0.5, reverse=True),
+    JointSpec("wrist_rotate", 8, XL, -_ALMOST_PI, _ALMOST_PI),
+    JointSpec("gripper", 9, XL, -_ALMOST_PI, _ALMOST_PI),
+    JointSpec("pan", 10, XL2, -_PAN, _PAN, time_based_profile=False),
+    JointSpec("tilt", 11, XL2, _TILT_MIN, _TILT_MAX, reverse=True, time_based_profile=False),
+))
+
+LOCOBOT_WX200 = ArmModel("locobot_wx200", (
+    JointSpec("waist", 1, XL, -_ALMOST_PI, _ALMOST_PI),
+    JointSpec("shoulder", 2, XL, math.radians(-108), math.radians(113), -1.1, shadow_ids=(3,)),
+    JointSpec("elbow", 4, XL, math.radians(-108), math.radians(92), 1.55),
+    JointSpec("wrist_angle", 5, XL, math.radians(-100), math.radians(123), 0.5, reverse=True),
+    JointSpec("wrist_rotate", 6, XL, -_ALMOST_PI, _ALMOST_PI),
+    JointSpec("gripper", 7, XL, -_ALMOST_PI, _ALMOST_PI),
+    JointSpec("pan", 8, XL2, -_PAN, _PAN, time_based_profile=False),
+    JointSpec("tilt", 9, XL2, _TILT_MIN, _TILT_MAX, reverse=True, time_based_profile=False),
+))
+
+MODELS = {m.name: m for m in (LOCOBOT_WX250S, LOCOBOT_WX200)}

@@ -1,0 +1,118 @@
+"""The arm and pan/tilt driver as its own process, against the virtual Dynamixel bus."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+
+from drivers.locobot.robots import LOCOBOT_WX250S
+from firmware_bridge.bus.messages import JointCommand, PanTiltCommand
+from firmware_bridge.bus.node import Node
+from firmware_bridge.bus.topics import Topic
+from firmware_bridge.protocols.dynamixel.control_table import radians_to_ticks
+from sim_twin.firmware.virtual_dynamixel import LOCOBOT_WX250S_SERVOS, Fault, VirtualDynamixelBus
+
+pytestmark = pytest.mark.integration
+
+
+def wait_for(predicate, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def arm_config(tmp_path: Path, port: str) -> Path:
+    config = tmp_path / "drive.toml"
+    config.write_text(f'[arm]\nport = "{port}"\nmodel = "locobot_wx250s"\n')
+    return config
+
+
+@pytest.fixture
+def servos(tmp_path: Path):
+    with VirtualDynamixelBus(LOCOBOT_WX250S_SERVOS, link=tmp_path / "ttyDXL") as bus:
+        yield bus
+
+
+@pytest.fixture
+def arm(servos, start_driver, tmp_path: Path, profile):
+    driver = start_driver("arm", arm_config(tmp_path, servos.path))
+    with Node("test_arm_user", profile=profile) as node:
+        states = node.subscribe(Topic.ARM_JOINT_STATES, newest_only=True)
+        assert states.recv(timeout=30) is not None, driver.stderr_text()
+        yield node, states, driver
+
+
+def latest_positions(states) -> dict[str, float]:
+    item = states.recv(timeout=2)
+    assert item is not None
+    return dict(zip(item.message.names, item.message.positions, strict=True))
+
+
+def test_joint_states_name_every_joint_and_the_servos_are_set_up(arm, servos) -> None:
+    node, states, _ = arm
+    item = states.recv(timeout=2)
+    assert item.message.names == LOCOBOT_WX250S.names
+    assert len(item.message.velocities) == len(item.message.efforts) == 9
+    assert all(s.get("torque_enable") == 1 for s in servos.servos)  # shadows follow their masters
+    assert servos.servo(2).get("drive_mode") & 0x04 and not servos.servo(10).get("drive_mode") & 0x04
+    status = node.subscribe(Topic.ARM_STATUS, newest_only=True).recv(timeout=5)
+    assert status is not None and status.message.rate_hz > 30 and not status.message.faults
+
+
+def test_a_joint_command_moves_the_joints(arm, servos) -> None:
+    node, states, _ = arm
+    node.publisher(Topic.ARM_JOINT_COMMAND).publish(
+        JointCommand(names=("waist", "elbow"), positions=(0.5, 0.3), duration=0.5))
+    assert wait_for(lambda: abs(latest_positions(states)["waist"] - 0.5) < 0.01, 10)
+    assert latest_positions(states)["elbow"] == pytest.approx(0.3, abs=0.01)
+    assert servos.servo(5).get("goal_position") == radians_to_ticks(0.3)  # the shadow followed
+
+
+def test_an_out_of_limit_command_moves_nothing_and_says_why(arm, servos) -> None:
+    node, states, _ = arm
+    before = latest_positions(states)
+    status = node.subscribe(Topic.ARM_STATUS, newest_only=True)
+    node.publisher(Topic.ARM_JOINT_COMMAND).publish(
+        JointCommand(names=("waist", "elbow"), positions=(0.5, 2.5)))
+    assert wait_for(lambda: (s := status.recv(timeout=2)) is not None
+                    and s.message.counters["rejected_commands"] == 1, 10)
+    time.sleep(0.5)
+    assert latest_positions(states) == pytest.approx(before, abs=1e-3)
+    assert servos.servo(1).get("goal_position") == 2048
+    detail = status.recv(timeout=3).message.detail
+    assert "elbow = 2.500 rad" in detail and "1.606" in detail
+
+
+def test_pan_tilt_commands_move_the_head(arm) -> None:
+    node, states, _ = arm
+    node.publisher(Topic.PAN_TILT_COMMAND).publish(PanTiltCommand(pan=0.4, tilt=-0.3))
+    assert wait_for(lambda: abs(latest_positions(states)["pan"] - 0.4) < 0.01, 10)
+    assert latest_positions(states)["tilt"] == pytest.approx(-0.3, abs=0.01)
+
+
+def test_a_hardware_error_is_published_as_a_fault(arm, servos) -> None:
+    node, _, _ = arm
+    servos.servo(7).inject(Fault.HARDWARE_ERROR)
+    status = node.subscribe(Topic.ARM_STATUS, newest_only=True)
+    assert wait_for(lambda: (s := status.recv(timeout=2)) is not None
+                    and any("wrist_angle" in f and "overload" in f for f in s.message.faults), 10)
+
+
+def test_shutdown_goes_to_the_sleep_pose_and_torque_off(arm, servos) -> None:
+    _, _, driver = arm
+    assert driver.terminate(timeout=20) == 0
+    assert servos.servo(2).get("goal_position") == radians_to_ticks(-1.1)
+    assert all(s.get("torque_enable") == 0 for s in servos.servos)
+
+
+def test_a_missing_servo_at_start_fails_with_its_id(tmp_path: Path, start_driver) -> None:
+    without_wrist = tuple(s for s in LOCOBOT_WX250S_SERVOS if s.id != 7)
+    with VirtualDynamixelBus(without_wrist, link=tmp_path / "ttyDXL") as bus:
+        driver = start_driver("arm", arm_config(tmp_path, bus.path))
+        assert driver.process.wait(60) == 3
+        assert "servos missing" in driver.stderr_text() and "7 (wrist_angle)" in driver.stderr_text()

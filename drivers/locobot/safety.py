@@ -59,7 +59,8 @@ class SafeOutput:
 
 def _ramp(current: float, target: float, accel: float, decel: float, dt: float) -> float:
     """Move toward target; speeding up (away from zero) is limited by accel, slowing by decel."""
-    speeding_up = abs(target) > abs(current) and (current == 0 or math.copysign(1, target) == math.copysign(1, current))
+    same_direction = current == 0 or math.copysign(1, target) == math.copysign(1, current)
+    speeding_up = abs(target) > abs(current) and same_direction
     limit = (accel if speeding_up else decel) * dt
     return current + max(-limit, min(limit, target - current))
 
@@ -156,8 +157,9 @@ class BaseSafety:
             linear = 0.0
             self.counters.bumper_refusals += 1
             reasons.append("bumper pressed")
-        out_linear = _ramp(self._output[0], linear, self.limits.accel_linear, self.limits.decel_linear, dt)
-        out_angular = _ramp(self._output[1], angular, self.limits.accel_angular, self.limits.decel_angular, dt)
+        limits = self.limits
+        out_linear = _ramp(self._output[0], linear, limits.accel_linear, limits.decel_linear, dt)
+        out_angular = _ramp(self._output[1], angular, limits.accel_angular, limits.decel_angular, dt)
         if self._bumper and out_linear > 0:
             out_linear = 0.0  # the ramp must not carry the base forward into the obstacle
         self._output = (out_linear, out_angular)

@@ -9,7 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from types import ModuleType
 
-from ease_cli.commands import echo, topics
+from ease_cli.commands import drive, echo, topics
 from ease_cli.options import (
     BusOptions,
     UsageError,
@@ -36,8 +36,7 @@ class Subcommand:
 SUBCOMMANDS = (
     Subcommand("sim", "run the twin and the agent together: an episode, recorded and scored",
                arrives_with="the control and runtime issue (#7)"),
-    Subcommand("drive", "start the LoCoBot drivers on the robot",
-               arrives_with="the drivers issue (#4)"),
+    Subcommand("drive", "start the LoCoBot drivers (or the emulated robot) from a config", module=drive),
     Subcommand("agent", "run the EASE agent against whatever publishes the topics",
                arrives_with="the control and runtime issue (#7)"),
     Subcommand("twin", "run the pybullet digital twin alone",

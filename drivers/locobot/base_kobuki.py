@@ -12,6 +12,7 @@ import logging
 import threading
 import time
 
+from drivers.locobot.base_intake import BaseCommandIntake
 from drivers.locobot.config import KOBUKI_UDEV_HINT, KobukiBaseConfig
 from drivers.locobot.errors import DeviceRefused
 from drivers.locobot.safety import BaseSafety
@@ -70,8 +71,7 @@ class KobukiBaseDriver:
         self.safety = BaseSafety(config.limits)
         self.parser = k.Parser()
         self.odometry = k.Odometry()
-        self.commands = node.subscribe(Topic.BASE_CMD_VEL, capacity=32)
-        self.estops = node.subscribe(Topic.SAFETY_ESTOP, capacity=32)
+        self.intake = BaseCommandIntake(node, self.safety)
         self._odometry_out = node.publisher(Topic.BASE_ODOMETRY)
         self._sensors_out = node.publisher(Topic.BASE_SENSORS)
         self._status_out = node.publisher(Topic.BASE_STATUS)
@@ -143,7 +143,7 @@ class KobukiBaseDriver:
             self.step(time.monotonic())
 
     def step(self, now: float) -> None:
-        self._take_inputs(now)
+        self.intake.take(now)
         if not self.link.is_open:
             if now >= self._next_connect:
                 self.connect(now)
@@ -164,12 +164,6 @@ class KobukiBaseDriver:
         if self._last_valid is not None and now - self._last_valid > self.config.liveness_s:
             self.state = LinkState.NOT_ALIVE if self.link.is_open else LinkState.DISCONNECTED
         self._publish_status(now)
-
-    def _take_inputs(self, now: float) -> None:
-        while (item := self.commands.recv(timeout=0)) is not None:
-            self.safety.on_command(item.message.linear_x, item.message.angular_z, now)
-        while (item := self.estops.recv(timeout=0)) is not None:
-            self.safety.on_estop(item.message.engaged, now, item.message.reason)
 
     def _on_feedback(self, packet: list, now: float) -> None:
         basic = next((i for i in packet if isinstance(i, k.BasicSensorData)), None)
@@ -200,7 +194,7 @@ class KobukiBaseDriver:
         if self.state is not LinkState.ALIVE:
             faults.append(self._last_error or f"base link {self.state.value}")
         counters = {**self.parser.stats.as_dict(), **self.safety.counters.as_dict(),
-                    "rejected_commands": self.commands.rejected, "reconnects": self.reconnects,
+                    "rejected_commands": self.intake.rejected, "reconnects": self.reconnects,
                     "commands_sent": self.commands_sent}
         self._status_out.publish(BaseStatus(
             link=self.state, firmware_version=self.firmware_version,

@@ -9,10 +9,12 @@ stop, 2 for a config it cannot use, 3 when its device refuses to work (and says 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import signal
 import sys
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 from drivers.locobot.config import ConfigError, DriveConfig, load_drive_config
@@ -73,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
     with Node(f"{args.driver}_driver" if args.driver != "emulator" else "emulated_robot",
-              robot=args.robot, profile=profile) as node:
+              robot=args.robot, profile=profile) as node, _in_process_emulation(args.driver, config):
         try:
             driver = _make_driver(args.driver, node, config)
         except DeviceRefused as exc:
@@ -87,6 +89,23 @@ def main(argv: list[str] | None = None) -> int:
         finally:
             driver.shutdown()
     return 0
+
+
+@contextlib.contextmanager
+def _in_process_emulation(driver: str, config: DriveConfig) -> Iterator[None]:
+    """Emulated CiA 402 drives for an emulated CANopen base: python-can's virtual channel only
+    reaches within one process, so they run beside the base driver."""
+    from drivers.locobot.config import CanopenBaseConfig
+
+    base = config.base
+    if not (driver == "base" and config.emulator.enabled and isinstance(base, CanopenBaseConfig)
+            and base.interface == "virtual"):
+        yield
+        return
+    from sim_twin.firmware.virtual_cia402 import VirtualDriveBus
+
+    with VirtualDriveBus(base.channel, (base.left_node, base.right_node)):
+        yield
 
 
 if __name__ == "__main__":

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import logging
 import threading
 from typing import Self
+
+log = logging.getLogger(__name__)
 
 
 class EmulatedDevice:
@@ -16,7 +19,7 @@ class EmulatedDevice:
         self._thread: threading.Thread | None = None
 
     def start(self) -> Self:
-        self._thread = threading.Thread(target=self._run, name=self.THREAD_NAME, daemon=True)
+        self._thread = threading.Thread(target=self._guarded_run, name=self.THREAD_NAME, daemon=True)
         self._thread.start()
         return self
 
@@ -25,6 +28,13 @@ class EmulatedDevice:
         if self._thread is not None:
             self._thread.join(2.0)
         self._shutdown()
+
+    def _guarded_run(self) -> None:
+        try:
+            self._run()
+        except Exception:  # a dead firmware thread must be loud, not silent
+            log.exception("%s stopped on an error", self.THREAD_NAME)
+            raise
 
     def _run(self) -> None:
         raise NotImplementedError

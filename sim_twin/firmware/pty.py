@@ -6,6 +6,7 @@ import contextlib
 import errno
 import os
 import select
+import time
 import tty
 from pathlib import Path
 
@@ -62,22 +63,26 @@ class PseudoTerminal:
         return self._master is not None
 
     def read(self, timeout: float = 0.0, max_bytes: int = 4096) -> bytes:
-        if self._master is None:
+        """What the host wrote, waiting up to `timeout` s (also while unplugged: no busy loop)."""
+        master = self._master  # read once: another thread may unplug meanwhile
+        if master is None:
+            time.sleep(timeout)
             return b""
         try:
-            ready, _, _ = select.select([self._master], [], [], timeout)
-            return os.read(self._master, max_bytes) if ready else b""
-        except OSError as exc:
-            if exc.errno in (errno.EIO, errno.EAGAIN, errno.EBADF):
+            ready, _, _ = select.select([master], [], [], timeout)
+            return os.read(master, max_bytes) if ready else b""
+        except (OSError, ValueError) as exc:  # closed under us (EBADF), or hung up (EIO)
+            if isinstance(exc, ValueError) or exc.errno in (errno.EIO, errno.EAGAIN, errno.EBADF):
                 return b""
             raise
 
     def write(self, data: bytes) -> None:
         """Write what fits; like a UART with nobody listening, the rest is lost."""
-        if self._master is None:
+        master = self._master
+        if master is None:
             return
         with contextlib.suppress(BlockingIOError, OSError):
-            os.write(self._master, data)
+            os.write(master, data)
 
     def close(self) -> None:
         self.unplug()

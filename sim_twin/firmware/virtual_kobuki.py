@@ -92,10 +92,10 @@ class VirtualKobuki(EmulatedDevice):
                 self.pty.write(self._feedback_packet(readings))
                 self.frames_sent += 1
             next_tick += self.config.period_s
-            delay = next_tick - time.monotonic()
-            if delay > 0:
-                self._stop.wait(delay)
-            else:
+            # Until the next frame, take commands as they arrive, as the firmware does.
+            while (delay := next_tick - time.monotonic()) > 0 and not self._stop.is_set():
+                self._handle_commands(self.pty.read(timeout=min(delay, 0.005)))
+            if delay < -self.config.period_s:
                 next_tick = time.monotonic()  # fell behind: do not try to catch up in a burst
 
     def _handle_commands(self, data: bytes) -> None:

@@ -63,10 +63,14 @@ class Base:
     def speed(self) -> int:
         return self.robot.state.base_control.speed
 
-    def status_now(self):
-        item = self.status.recv(timeout=3)
-        assert item is not None
-        return item.message
+    def status_where(self, predicate, timeout: float = 5.0):
+        """The first status (they come once a second) for which `predicate` holds."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            item = self.status.recv(timeout=1.5)
+            if item is not None and predicate(item.message):
+                return item.message
+        raise AssertionError("no base status matched")
 
 
 def test_commanded_velocity_produces_matching_odometry(base: Base) -> None:
@@ -86,7 +90,7 @@ def test_watchdog_stops_the_base_after_silence(base: Base) -> None:
     assert wait_for(lambda: base.speed == 0, 5)
     stopped = next(t for t, c in base.robot.state.base_control_log if t > silent_from and c.speed == 0)
     assert stopped - silent_from > 0.3  # not before the 0.5 s watchdog (less the last command's age)
-    assert base.status_now().counters["watchdog_stops"] >= 1
+    base.status_where(lambda s: s.counters["watchdog_stops"] >= 1)
 
 
 def test_bumper_refuses_forward_but_lets_the_base_back_off(base: Base) -> None:
@@ -95,7 +99,7 @@ def test_bumper_refuses_forward_but_lets_the_base_back_off(base: Base) -> None:
     assert base.speed == 0
     base.drive(-0.1, 0.0, 1.0)
     assert base.speed < 0
-    assert any("bumper" in f for f in base.status_now().faults)
+    base.status_where(lambda s: any("bumper" in f for f in s.faults))
 
 
 @pytest.mark.parametrize("hazard", ["cliff", "wheel_drop"])
@@ -117,8 +121,7 @@ def test_emergency_stop_latches_until_released(base: Base) -> None:
     base.estop.publish(EmergencyStop(engaged=True, source="test", reason="hand on the button"))
     base.drive(0.2, 0.0, 1.0)
     assert base.speed == 0
-    status = base.status_now()
-    assert status.estop_latched and any("hand on the button" in f for f in status.faults)
+    base.status_where(lambda s: s.estop_latched and any("hand on the button" in f for f in s.faults))
     base.estop.publish(EmergencyStop(engaged=False, source="test"))
     base.drive(0.2, 0.0, 1.0)
     assert base.speed > 0
@@ -137,7 +140,7 @@ def test_malformed_commands_are_rejected_counted_and_never_executed(base: Base, 
         raw.close()
     time.sleep(1.2)
     assert base.speed == 0 and base.robot.body.x == 0.0
-    assert wait_for(lambda: base.status_now().counters["rejected_commands"] >= 10, 5)
+    base.status_where(lambda s: s.counters["rejected_commands"] >= 10)
 
 
 def test_unplugging_the_base_reconnects_and_waits_for_a_fresh_command(base: Base) -> None:
@@ -150,7 +153,7 @@ def test_unplugging_the_base_reconnects_and_waits_for_a_fresh_command(base: Base
     assert base.speed == 0
     base.drive(0.2, 0.0, 1.0)
     assert base.speed > 0
-    assert base.status_now().counters["reconnects"] >= 1
+    base.status_where(lambda s: s.counters["reconnects"] >= 1)
 
 
 def test_incompatible_firmware_is_refused_with_a_reason(tmp_path: Path, start_driver) -> None:

@@ -1,0 +1,166 @@
+"""`ease drive --config FILE`: the LoCoBot drivers named in a config, each its own process.
+
+The config is the TOML file of the common `--config` option: its [bus] table sets the bus
+options, and [base], [arm], [camera] and [emulator] the drivers (drivers/locobot/config.py).
+
+With an [emulator]-enabled config the emulated firmware starts first, so the whole driver
+stack runs with nothing real. A status line per driver is printed every second. Ctrl-C (or
+SIGTERM) stops everything safely: each driver stops its device (base stopped, arm to its sleep
+pose, torque off) before it exits.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from drivers.locobot.config import ConfigError, DriveConfig, load_drive_config
+from ease_cli.options import BusOptions, UsageError
+from firmware_bridge.bus.describe import format_rate
+from firmware_bridge.bus.node import Node
+from firmware_bridge.bus.topics import Topic
+
+STOP_TIMEOUT_S = 15.0
+READY_TIMEOUT_S = 30.0
+STATUS_TOPICS = {"base": Topic.BASE_STATUS, "arm": Topic.ARM_STATUS, "camera": Topic.CAMERA_STATUS}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--duration", type=float, help="stop after this many seconds")
+    parser.add_argument("--quiet", action="store_true", help="no status lines")
+
+
+@dataclass
+class DriverProcess:
+    name: str
+    process: subprocess.Popen[str]
+    errors: list[str] = field(default_factory=list)
+    reported: bool = False
+
+    def pump_stderr(self) -> None:
+        assert self.process.stderr is not None
+        for line in self.process.stderr:
+            self.errors.append(line.rstrip())
+            del self.errors[:-20]
+            sys.stderr.write(f"[{self.name}] {line}")
+
+
+def _spawn(name: str, config: Path, bus: BusOptions) -> DriverProcess:
+    command = [sys.executable, "-m", "drivers.locobot.run", name, "--config", str(config),
+               "--robot", bus.robot, "--profile", bus.profile, "--log-level", "warning"]
+    if bus.port is not None:
+        command += ["--port", str(bus.port)]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    driver = DriverProcess(name, process)
+    threading.Thread(target=driver.pump_stderr, daemon=True).start()
+    return driver
+
+
+def _wait_ready(driver: DriverProcess) -> None:
+    assert driver.process.stdout is not None
+    ready = threading.Event()
+
+    def read() -> None:
+        for line in driver.process.stdout:  # type: ignore[union-attr]
+            if line.startswith("ready"):
+                ready.set()
+
+    threading.Thread(target=read, daemon=True).start()
+    if not ready.wait(READY_TIMEOUT_S):
+        raise UsageError(f"the emulated robot did not start: {' / '.join(driver.errors[-3:])}")
+
+
+def _status_line(name: str, status: object | None) -> str:
+    if status is None:
+        return f"{name:<7} waiting for status"
+    message = status.message  # type: ignore[attr-defined]
+    if name == "base":
+        state = message.link.value
+        detail = f"estop {'LATCHED' if message.estop_latched else 'off'}"
+    else:
+        state = message.state.value
+        detail = format_rate(round(message.rate_hz, 1))
+    faults = f" | {len(message.faults)} fault(s): {message.faults[0]}" if message.faults else ""
+    return f"{name:<7} {state:<12} {detail}{faults}"
+
+
+def _stop(drivers: list[DriverProcess]) -> None:
+    for driver in drivers:
+        if driver.process.poll() is None:
+            driver.process.terminate()
+    deadline = time.monotonic() + STOP_TIMEOUT_S
+    for driver in drivers:
+        try:
+            driver.process.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            print(f"ease drive: {driver.name} did not stop in {STOP_TIMEOUT_S:g} s; killing it",
+                  file=sys.stderr)
+            driver.process.kill()
+            driver.process.wait(5)
+
+
+def _stop_all(drivers: list[DriverProcess]) -> None:
+    """Drivers first (they still need their devices to stop safely), the emulated robot last."""
+    _stop([d for d in drivers if d.name != "emulator"])
+    _stop([d for d in drivers if d.name == "emulator"])
+
+
+def run(args: argparse.Namespace, bus: BusOptions) -> int:
+    if args.config is None:
+        raise UsageError("--config FILE is needed: the drivers config, e.g. configs/emulated.toml "
+                         "(no hardware) or configs/locobot_wx250s.toml")
+    try:
+        config: DriveConfig = load_drive_config(args.config)
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+    names = [n for n in ("base", "arm", "camera") if getattr(config, n) is not None]
+    if not names:
+        raise UsageError(f"{args.config} names no driver ([base], [arm] or [camera])")
+    drivers: list[DriverProcess] = []
+    try:
+        if config.emulator.enabled:
+            emulator = _spawn("emulator", args.config, bus)
+            drivers.append(emulator)
+            _wait_ready(emulator)
+        drivers += [_spawn(name, args.config, bus) for name in names]
+        print(f"ease drive: started {', '.join(names)}"
+              f"{' against the emulated robot' if config.emulator.enabled else ''}; Ctrl-C stops",
+              flush=True)
+        _supervise(drivers, names, bus, args)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        print("ease drive: stopping (base stopped, arm to its sleep pose)", flush=True)
+        _stop_all(drivers)
+    failed = [d for d in drivers if d.process.returncode not in (0, -15)]
+    for driver in failed:
+        print(f"ease drive: {driver.name} exited with {driver.process.returncode}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _supervise(drivers: list[DriverProcess], names: list[str], bus: BusOptions,
+               args: argparse.Namespace) -> None:
+    deadline = time.monotonic() + args.duration if args.duration else None
+    with Node("drive_supervisor", robot=bus.robot, profile=bus.session_profile(), announce=False) as node:
+        statuses = {name: node.subscribe(STATUS_TOPICS[name], newest_only=True) for name in names}
+        latest: dict[str, object | None] = dict.fromkeys(names)
+        while deadline is None or time.monotonic() < deadline:
+            time.sleep(1.0)
+            for name, subscription in statuses.items():
+                latest[name] = subscription.recv(timeout=0) or latest[name]
+            for driver in drivers:
+                if driver.process.poll() is not None and not driver.reported:
+                    driver.reported = True
+                    print(f"ease drive: {driver.name} stopped (exit {driver.process.returncode}): "
+                          f"{' / '.join(driver.errors[-2:])}", file=sys.stderr, flush=True)
+            if all(d.process.poll() is not None for d in drivers):
+                return
+            if not args.quiet:
+                print("\n".join(_status_line(n, latest[n]) for n in names), flush=True)

@@ -1,0 +1,84 @@
+"""`ease drive` with an emulated-robot config: the full driver set, every agent-facing topic live."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from firmware_bridge.bus.messages import VelocityCommand
+from firmware_bridge.bus.node import Node
+from firmware_bridge.bus.topics import Topic
+
+pytestmark = pytest.mark.integration
+EASE = str(Path(sys.executable).parent / "ease")
+LIVE_TOPICS = [Topic.CAMERA_COLOR, Topic.CAMERA_STATUS, Topic.BASE_ODOMETRY, Topic.BASE_SENSORS,
+               Topic.BASE_STATUS, Topic.ARM_JOINT_STATES, Topic.ARM_STATUS]
+
+
+def emulated_config(tmp_path: Path) -> Path:
+    config = tmp_path / "emulated.toml"
+    config.write_text(f"""
+[emulator]
+enabled = true
+[base]
+port = "{tmp_path / 'dev' / 'kobuki'}"
+[arm]
+port = "{tmp_path / 'dev' / 'ttyDXL'}"
+model = "locobot_wx250s"
+[camera]
+source = "{tmp_path / 'camera.avi'}"
+width = 96
+height = 96
+fps = 15
+""")
+    return config
+
+
+def test_ease_drive_runs_the_emulated_robot_and_stops_it_safely(tmp_path: Path, bus_port, profile) -> None:
+    drive = subprocess.Popen([EASE, "drive", "--config", str(emulated_config(tmp_path)), "--quiet"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=os.environ.copy())
+    try:
+        with Node("observer", profile=profile) as node:
+            watcher = node.watch_nodes()
+            subscriptions = {t: node.subscribe(t, newest_only=True) for t in LIVE_TOPICS}
+            for topic, subscription in subscriptions.items():
+                assert subscription.recv(timeout=60) is not None, f"{topic} is not live"
+            assert watcher.wait_for(lambda alive: {"base_driver", "arm_driver", "camera_driver",
+                                                   "emulated_robot"} <= alive, 10)
+            commands = node.publisher(Topic.BASE_CMD_VEL)
+            odometry = subscriptions[Topic.BASE_ODOMETRY]
+            deadline = time.monotonic() + 2.0
+            while time.monotonic() < deadline:
+                commands.publish(VelocityCommand(linear_x=0.2, angular_z=0.0))
+                time.sleep(0.05)
+            assert odometry.recv(timeout=2).message.x > 0.05
+            drive.send_signal(signal.SIGINT)
+            assert drive.wait(60) == 0
+            assert watcher.wait_for(lambda alive: not alive & {"base_driver", "arm_driver",
+                                                               "camera_driver", "emulated_robot"}, 10)
+    finally:
+        if drive.poll() is None:
+            drive.kill()
+    out, err = drive.communicate()
+    assert "started base, arm, camera against the emulated robot" in out
+    assert "Traceback" not in err
+
+
+def test_ease_drive_needs_a_config(bus_port) -> None:
+    result = subprocess.run([EASE, "drive"], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2 and "--config FILE is needed" in result.stderr
+
+
+def test_ease_drive_explains_a_bad_config(tmp_path: Path, bus_port) -> None:
+    config = tmp_path / "bad.toml"
+    config.write_text('[base]\ntype = "roomba"\n')
+    result = subprocess.run([EASE, "drive", "--config", str(config)], capture_output=True, text=True,
+                            timeout=30)
+    assert result.returncode == 2 and "type must be 'kobuki' or 'canopen'" in result.stderr

@@ -18,9 +18,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --editable '.[dev]'
 	@touch $(STAMP)
 
-# The main job. Until `ease sim` lands (its issue), this is the fullest command that exists.
+# The main job. Until `ease sim` (twin and agent) lands with its issue, this is the fullest
+# command that exists: the whole driver stack against the emulated robot for 20 seconds.
 sim: $(STAMP)
-	$(BIN)/ease topics
+	$(BIN)/ease drive --config configs/emulated.toml --duration 20
 
 # Lint, then the whole test suite. pytest's exit code 5 (nothing collected) is not a failure.
 test: $(STAMP)

@@ -76,3 +76,26 @@ def test_a_camera_that_cannot_open_is_a_clear_error(tmp_path, start_driver) -> N
     driver = start_driver("camera", camera_config(tmp_path, tmp_path / "missing.avi"))
     assert driver.process.wait(30) == 3
     assert "video file" in driver.stderr_text() and "does not exist" in driver.stderr_text()
+
+
+def test_a_camera_that_stops_is_reported_and_reconnected(video, tmp_path, start_driver, profile) -> None:
+    config = tmp_path / "camera.toml"
+    config.write_text(f'[camera]\nsource = "{video}"\nwidth = 64\nheight = 48\nfps = {FPS}\n'
+                      'loop = false\nreconnect_period_s = 0.5\n')
+    with Node("viewer", profile=profile) as node:
+        status = node.subscribe(Topic.CAMERA_STATUS, newest_only=True)
+        frames = node.subscribe(Topic.CAMERA_COLOR, newest_only=True)
+        start_driver("camera", config)
+        assert frames.recv(timeout=30) is not None
+        # The clip ends after 1.5 s: the driver reports it and opens the source again.
+        deadline, seen = time.monotonic() + 20, set()
+        while time.monotonic() < deadline and not {"disconnected", "reconnected"} <= seen:
+            item = status.recv(timeout=1.5)
+            if item is None:
+                continue
+            if item.message.state.value == "disconnected" and item.message.faults:
+                seen.add("disconnected")
+            if item.message.counters["reconnects"] >= 1 and item.message.state.value == "running":
+                seen.add("reconnected")
+        assert seen == {"disconnected", "reconnected"}
+        assert frames.recv(timeout=5) is not None  # frames flow again

@@ -129,7 +129,8 @@ class DriverStatus(JsonMessage):
 
 @dataclass(**_MESSAGE)
 class JointStates(JsonMessage):
-    """Positions (rad), velocities (rad/s) and efforts (A) of named servos, index-aligned."""
+    """Positions (rad), velocities (rad/s) and efforts (A; 0 where the servo measures no
+    current) of named servos, index-aligned."""
 
     SCHEMA_NAME = "ease.JointStates"
     header: Header = Header()

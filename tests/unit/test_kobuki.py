@@ -159,8 +159,9 @@ def test_velocity_to_speed_radius_follows_the_vendor_rules(v: float, w: float, e
 def test_speed_radius_inverts_back_to_the_velocity(v: float, w: float) -> None:
     speed, radius = k.velocity_to_speed_radius(v, w)
     back_v, back_w = k.speed_radius_to_velocity(speed, radius)
-    if radius == 1:  # spin in place: only the rotation is kept
-        assert back_v == 0 and back_w == pytest.approx(w, abs=0.01)
+    if radius == 1:  # spin in place: only the rotation is kept (an arc of under 1.5 mm rounds
+        # to radius 1 too, as in the vendor's code, so allow for the outer-wheel speed it sent)
+        assert back_v == 0 and back_w == pytest.approx(w, rel=0.02, abs=0.01)
     elif radius == 0:
         assert back_v == pytest.approx(v, abs=0.001) and back_w == 0
     else:

@@ -16,6 +16,7 @@ import time
 
 from drivers.locobot.config import DYNAMIXEL_UDEV_HINT, ArmConfig
 from drivers.locobot.errors import DeviceRefused
+from drivers.locobot.rate import RateMeter
 from drivers.locobot.robots import MODELS, ArmModel, JointSpec
 from firmware_bridge.bus.messages import DriverState, DriverStatus, JointStates
 from firmware_bridge.bus.node import Node
@@ -72,7 +73,7 @@ class ArmDriver:
         self.counters = {"cycles": 0, "sync_read_failures": 0, "commands": 0, "rejected_commands": 0}
         self.faults: dict[str, str] = {}
         self.last_rejection = ""
-        self._cycle_times: list[float] = []
+        self.rate = RateMeter()
         self._next_status = 0.0
         self._next_health = 0.0
         self._master_ids = [j.servo_id for j in self.arm.joints]
@@ -204,7 +205,7 @@ class ArmDriver:
             if states is not None:
                 self._states_out.publish(states)
                 self.counters["cycles"] += 1
-                self._cycle_times.append(now)
+                self.rate.tick(now)
             self._check_health(now)
             self._publish_status(now)
             next_tick += period
@@ -218,12 +219,9 @@ class ArmDriver:
         if now < self._next_status and not force:
             return
         self._next_status = now + 1.0
-        recent = [t for t in self._cycle_times if t > now - 2.0]
-        self._cycle_times = recent
-        rate = (len(recent) - 1) / (recent[-1] - recent[0]) if len(recent) > 1 else 0.0
         self._status_out.publish(DriverStatus(
             driver="arm", state=DriverState.DEGRADED if self.faults else DriverState.RUNNING,
-            rate_hz=rate, counters={**self.counters, "retries": self.bus.stats.retries},
+            rate_hz=self.rate.rate_hz(now), counters={**self.counters, "retries": self.bus.stats.retries},
             faults=tuple(self.faults.values())[:64], detail=self.last_rejection[:512]))
 
     def shutdown(self) -> None:

@@ -19,6 +19,7 @@ import numpy as np
 
 from drivers.locobot.config import CameraConfig
 from drivers.locobot.errors import DeviceRefused
+from drivers.locobot.rate import RateMeter
 from firmware_bridge.bus.messages import CompressedImage, DriverState, DriverStatus, Header, RawImage
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
@@ -55,7 +56,7 @@ class CameraDriver:
         self._stop = threading.Event()
         self.state = DriverState.STARTING
         self.counters = {"frames": 0, "reconnects": 0, "failed_reads": 0, "grabbed": 0}
-        self._published_at: list[float] = []
+        self.rate = RateMeter()
         self._next_status = 0.0
         self._seq = 0
         self._fault = ""
@@ -150,18 +151,15 @@ class CameraDriver:
                 self._frames_out.publish(self._message(frame), keep_header=True)
                 self._seq += 1
                 self.counters["frames"] += 1
-                self._published_at.append(now)
+                self.rate.tick(now)
             self._publish_status(now)
 
     def _publish_status(self, now: float, force: bool = False) -> None:
         if now < self._next_status and not force:
             return
         self._next_status = now + 1.0
-        recent = [t for t in self._published_at if t > now - 2.0]
-        self._published_at = recent
-        rate = (len(recent) - 1) / (recent[-1] - recent[0]) if len(recent) > 1 else 0.0
         self._status_out.publish(DriverStatus(
-            driver="camera", state=self.state, rate_hz=rate, counters=dict(self.counters),
+            driver="camera", state=self.state, rate_hz=self.rate.rate_hz(now), counters=dict(self.counters),
             faults=(self._fault,) if self._fault else (),
             detail=f"{self.config.source} {self.config.width}x{self.config.height} "
                    f"at {self.config.fps:g} fps ({self.config.encoding})"))

@@ -6,6 +6,7 @@ import time
 from pathlib import Path
 
 import pytest
+from waiting import wait_for
 
 from drivers.locobot.robots import LOCOBOT_WX250S
 from firmware_bridge.bus.messages import JointCommand, PanTiltCommand
@@ -15,15 +16,6 @@ from firmware_bridge.protocols.dynamixel.control_table import radians_to_ticks
 from sim_twin.firmware.virtual_dynamixel import LOCOBOT_WX250S_SERVOS, Fault, VirtualDynamixelBus
 
 pytestmark = pytest.mark.integration
-
-
-def wait_for(predicate, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.02)
-    return False
 
 
 def arm_config(tmp_path: Path, port: str) -> Path:

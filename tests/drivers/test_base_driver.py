@@ -6,6 +6,7 @@ import time
 from pathlib import Path
 
 import pytest
+from waiting import wait_for
 
 from firmware_bridge.bus.messages import EmergencyStop, LinkState, VelocityCommand
 from firmware_bridge.bus.node import Node
@@ -36,15 +37,6 @@ def base(kobuki, start_driver, tmp_path: Path, profile):
 def latest_link(status) -> LinkState | None:
     item = status.recv(timeout=0.2)
     return item.message.link if item else None
-
-
-def wait_for(predicate, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.02)
-    return False
 
 
 class Base:

@@ -7,6 +7,7 @@ import time
 import uuid
 
 import pytest
+from waiting import wait_for
 
 from firmware_bridge.links.can import CanConfig, CanLinkError, open_bus, open_network
 from firmware_bridge.protocols import cia402 as c
@@ -24,15 +25,6 @@ def drives():
         network.disconnect()
 
 
-def _wait(predicate, timeout: float = 3.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.01)
-    return False
-
-
 def test_drive_reaches_operation_enabled_and_spins(drives) -> None:
     virtual, left, right = drives
     assert left.state == "SWITCH ON DISABLED"
@@ -41,8 +33,8 @@ def test_drive_reaches_operation_enabled_and_spins(drives) -> None:
     assert left.state == right.state == "OPERATION ENABLED"
     left.set_velocity(2 * math.pi)  # one revolution a second
     right.set_velocity(-math.pi)
-    assert _wait(lambda: abs(left.velocity() - 2 * math.pi) < 0.01)
-    assert _wait(lambda: abs(right.velocity() + math.pi) < 0.01)
+    assert wait_for(lambda: abs(left.velocity() - 2 * math.pi) < 0.01)
+    assert wait_for(lambda: abs(right.velocity() + math.pi) < 0.01)
     start = left.position()
     time.sleep(0.3)
     assert left.position() - start == pytest.approx(0.3 * 2 * math.pi, rel=0.3)
@@ -53,10 +45,10 @@ def test_a_disabled_drive_does_not_move(drives) -> None:
     virtual, left, _ = drives
     left.enable()
     left.set_velocity(3.0)
-    assert _wait(lambda: left.velocity() > 2.9)
+    assert wait_for(lambda: left.velocity() > 2.9)
     left.disable()
     assert left.state == "SWITCH ON DISABLED"
-    assert _wait(lambda: left.velocity() == 0.0)
+    assert wait_for(lambda: left.velocity() == 0.0)
 
 
 def test_fault_is_named_and_reset_brings_the_drive_back(drives) -> None:
@@ -67,7 +59,7 @@ def test_fault_is_named_and_reset_brings_the_drive_back(drives) -> None:
     with pytest.raises(c.DriveFaultError, match="0x2310") as info:
         left.enable()
     assert info.value.error_code == 0x2310
-    assert _wait(lambda: any(e.code == 0x2310 for e in left.node.emcy.log))
+    assert wait_for(lambda: any(e.code == 0x2310 for e in left.node.emcy.log))
     left.reset_fault()
     left.enable()
     assert left.state == "OPERATION ENABLED"
@@ -77,10 +69,10 @@ def test_a_missing_heartbeat_is_noticed(drives) -> None:
     virtual, left, _ = drives
     assert not left.alive
     left.start_heartbeat_monitor()
-    assert _wait(lambda: left.alive)
+    assert wait_for(lambda: left.alive)
     left.check_alive()
     virtual.drives[1].silence()
-    assert _wait(lambda: not left.alive, timeout=2.0)
+    assert wait_for(lambda: not left.alive, timeout=2.0)
     with pytest.raises(c.HeartbeatLostError, match="no heartbeat from wheel drive 1"):
         left.check_alive()
 

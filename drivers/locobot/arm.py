@@ -17,7 +17,7 @@ import time
 from drivers.locobot.config import DYNAMIXEL_UDEV_HINT, ArmConfig
 from drivers.locobot.errors import DeviceRefused
 from drivers.locobot.rate import RateMeter
-from drivers.locobot.robots import MODELS, ArmModel, JointSpec
+from drivers.locobot.robots import MODELS, ArmModel, JointCommandError, JointSpec, check_joint_command
 from firmware_bridge.bus.messages import DriverState, DriverStatus, JointStates
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
@@ -43,10 +43,6 @@ TIME_BASED_PROFILE = 0x04
 ARM_PROFILE_MS, ARM_ACCELERATION_MS = 2000, 300  # Interbotix defaults (time-based)
 HEAD_PROFILE, HEAD_ACCELERATION = 131, 15  # Interbotix defaults (velocity-based)
 SLEEP_TIMEOUT_S = 3.0
-
-
-class JointCommandError(ValueError):
-    """A joint command that cannot be executed; nothing was sent."""
 
 
 def _i32(value: int) -> bytes:
@@ -117,25 +113,11 @@ class ArmDriver:
 
     # -- commands ---------------------------------------------------------------------------
 
-    def check(self, names: tuple[str, ...], positions: tuple[float, ...]) -> dict[JointSpec, int]:
-        """Goal ticks per joint, or JointCommandError naming the joint, value and limit."""
-        goals: dict[JointSpec, int] = {}
-        for name, value in zip(names, positions, strict=True):
-            try:
-                joint = self.arm.joint(name)
-            except KeyError:
-                raise JointCommandError(f"unknown joint {name!r}; {self.arm.name} has "
-                                        f"{', '.join(self.arm.names)}") from None
-            if not joint.within_limits(value):
-                raise JointCommandError(f"{name} = {value:.3f} rad is outside its limits "
-                                        f"[{joint.min_rad:.3f}, {joint.max_rad:.3f}] rad")
-            goals[joint] = radians_to_ticks(value)
-        return goals
-
     def command(self, names: tuple[str, ...], positions: tuple[float, ...], duration: float | None) -> None:
         self.counters["commands"] += 1
         try:
-            goals = self.check(names, positions)
+            goals = {joint: radians_to_ticks(angle)
+                     for joint, angle in check_joint_command(self.arm, names, positions).items()}
         except JointCommandError as exc:
             self.counters["rejected_commands"] += 1
             self.last_rejection = str(exc)

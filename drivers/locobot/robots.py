@@ -82,3 +82,28 @@ LOCOBOT_WX200 = ArmModel("locobot_wx200", (
 ))
 
 MODELS = {m.name: m for m in (LOCOBOT_WX250S, LOCOBOT_WX200)}
+
+
+class JointCommandError(ValueError):
+    """A joint command that cannot be executed; nothing was sent."""
+
+
+def check_joint_command(
+    arm: ArmModel, names: tuple[str, ...], positions: tuple[float, ...]
+) -> dict[JointSpec, float]:
+    """Goal angle per joint, or JointCommandError naming the joint, the value and the limit.
+
+    One bad joint refuses the whole command: a half-executed arm motion is worse than none.
+    """
+    goals: dict[JointSpec, float] = {}
+    for name, value in zip(names, positions, strict=True):
+        try:
+            joint = arm.joint(name)
+        except KeyError:
+            known = ", ".join(arm.names)
+            raise JointCommandError(f"unknown joint {name!r}; {arm.name} has {known}") from None
+        if not joint.within_limits(value):
+            raise JointCommandError(f"{name} = {value:.3f} rad is outside its limits "
+                                    f"[{joint.min_rad:.3f}, {joint.max_rad:.3f}] rad")
+        goals[joint] = value
+    return goals

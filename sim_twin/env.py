@@ -1,0 +1,90 @@
+"""Gymnasium environments for active tracking in the twin: `EaseTrack-Room-v0`, `-City-`,
+`-Urban-`, `-Office-`.
+
+Observation: the RGB camera image. Action: one of the seven motion primitives, held for one
+camera frame (1/30 s). Reward: AD-VAT's tracking reward. An episode ends at 500 steps
+(truncated) or when the reward has been at or below -0.99 for more than 20 steps in a row
+(terminated: the target is lost). `info` carries the ground truth. Seeded and deterministic.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from firmware_bridge.protocols.kobuki.kinematics import WHEELBASE_M
+from sim_twin.primitives import PRIMITIVES
+from sim_twin.world import TwinWorld, WorldConfig
+
+MAX_STEPS = 500
+LOST_STEPS = 20
+LOST_REWARD = -0.99
+FRAME_S = 1.0 / 30.0
+
+
+class EaseTrackEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, scenario: str = "room", width: int = 224, height: int = 224,
+                 render_mode: str | None = "rgb_array", **world_options: Any) -> None:
+        self.scenario, self.width, self.height = scenario, width, height
+        self.render_mode = render_mode
+        self.world_options = world_options
+        self.observation_space = gym.spaces.Box(0, 255, (height, width, 3), np.uint8)
+        self.action_space = gym.spaces.Discrete(len(PRIMITIVES))
+        self.world: TwinWorld | None = None
+        self._frame: np.ndarray | None = None
+        self._steps = self._lost = 0
+
+    def _info(self) -> dict[str, Any]:
+        assert self.world is not None
+        truth = self.world.truth()
+        return {"time": truth.time, "robot": truth.robot, "target": truth.target,
+                "distance": truth.distance, "bearing": truth.bearing, "in_view": truth.in_view,
+                "box": truth.box, "action": truth.action.action.name, "action_index": truth.action.index,
+                "action_start": truth.action.start, "tracking_reward": truth.tracking_reward,
+                "bumper": self.world.bumper()}
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):  # type: ignore[override]
+        super().reset(seed=seed)
+        if self.world is not None:
+            self.world.close()
+        world_seed = int(self.np_random.integers(0, 2**31 - 1))
+        self.world = TwinWorld(WorldConfig(scenario=self.scenario, seed=world_seed, width=self.width,
+                                           height=self.height, **self.world_options))
+        self._steps = self._lost = 0
+        self._frame = self.world.render()
+        return self._frame, self._info()
+
+    def step(self, action: int):  # type: ignore[override]
+        assert self.world is not None, "call reset() first"
+        primitive = PRIMITIVES[int(action)]
+        half = primitive.angular * WHEELBASE_M / 2.0
+        self.world.robot.set_wheel_speeds(primitive.linear - half, primitive.linear + half)
+        self.world.step(FRAME_S)
+        self._frame = self.world.render()
+        info = self._info()
+        reward = float(info["tracking_reward"])
+        self._steps += 1
+        self._lost = self._lost + 1 if reward <= LOST_REWARD else 0
+        terminated = self._lost > LOST_STEPS
+        truncated = self._steps >= MAX_STEPS
+        return self._frame, reward, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        return self._frame
+
+    def close(self) -> None:
+        if self.world is not None:
+            self.world.close()
+            self.world = None
+
+
+def register_environments() -> None:
+    for scenario in ("room", "city", "urban", "office"):
+        env_id = f"EaseTrack-{scenario.capitalize()}-v0"
+        if env_id not in gym.registry:
+            gym.register(env_id, entry_point="sim_twin.env:EaseTrackEnv", kwargs={"scenario": scenario},
+                         max_episode_steps=None)

@@ -1,0 +1,289 @@
+"""The twin's world: pybullet in DIRECT mode with the TinyRenderer, a room from a scenario, the
+LoCoBot, the target person and any distractors. Everything random is drawn from one seed, so
+an episode repeats exactly."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import random
+import sys
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pybullet as p
+from pybullet_utils.bullet_client import BulletClient
+
+from sim_twin import scenarios
+from sim_twin.bodies import Link, Shape, build
+from sim_twin.people import ActionSpan, Person, random_script
+from sim_twin.robot_model import BODY_RADIUS, D435_HFOV_DEG, LoCoBotModel
+
+PHYSICS_HZ = 240
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence C-level stdout (file descriptor 1) for a moment."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with open(os.devnull, "w") as devnull:
+        os.dup2(devnull.fileno(), 1)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+EXPECTED_DISTANCE_M = 2.5  # d* of the AD-VAT tracking reward (250 cm)
+NEAR, FAR = 0.05, 30.0
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    scenario: str = "room"
+    seed: int = 0
+    width: int = 224
+    height: int = 224
+    clutter_scale: float | None = None
+    distractors: int | None = None
+    random_textures: bool | None = None
+
+
+@dataclass(frozen=True)
+class Truth:
+    """What only the twin knows about one moment (see `firmware_bridge` GroundTruth)."""
+
+    time: float
+    robot: tuple[float, float, float]
+    target: tuple[float, float, float]
+    distance: float
+    bearing: float
+    in_view: bool
+    box: tuple[float, float, float, float] | None
+    action: ActionSpan
+    boundaries: list[float] = field(default_factory=list)
+
+    @property
+    def tracking_reward(self) -> float:
+        """AD-VAT: max(1 - |bearing| / 45 deg - |d - d*| / d*, -1)."""
+        return max(1.0 - abs(self.bearing) / math.radians(45.0)
+                   - abs(self.distance - EXPECTED_DISTANCE_M) / EXPECTED_DISTANCE_M, -1.0)
+
+
+class TwinWorld:
+    def __init__(self, config: WorldConfig | None = None) -> None:
+        self.config = config or WorldConfig()
+        base = scenarios.get(self.config.scenario)
+        self.scenario = base.with_overrides(clutter_scale=self.config.clutter_scale,
+                                            distractors=self.config.distractors,
+                                            random_textures=self.config.random_textures)
+        self.rng = random.Random(self.config.seed)
+        with _quiet_stdout():  # pybullet prints its build banner on every connect
+            self.client = BulletClient(connection_mode=p.DIRECT)
+        self.client.setGravity(0, 0, -9.81)
+        self.client.setTimeStep(1.0 / PHYSICS_HZ)
+        self._textures = tempfile.TemporaryDirectory(prefix="ease-twin-")
+        self.time = 0.0
+        self._pending = 0.0  # simulated time asked for but not yet stepped (under one physics step)
+        self._occupied: list[tuple[float, float, float]] = []  # (x, y, radius) kept clear
+        self._build_room()
+        self.robot = LoCoBotModel(self.client, (0.0, 0.0), 0.0)
+        self._occupied.append((0.0, 0.0, 0.6))
+        self.target = self._add_person(start=(EXPECTED_DISTANCE_M, self.rng.uniform(-0.3, 0.3),
+                                              self.rng.uniform(-math.pi, math.pi)))
+        self._occupied.append((EXPECTED_DISTANCE_M, 0.0, 1.2))
+        self.distractors = [self._add_person(start=self._free_spot(0.5) + (self.rng.uniform(-3.2, 3.2),),
+                                             walk_only=True)
+                            for _ in range(self.scenario.distractors)]
+        self._build_clutter()
+        self._light = self._draw_light()
+        self._floor_ids = {self.floor}
+
+    # -- building -------------------------------------------------------------------------
+
+    def _texture(self, name: str, colours: int = 2) -> int:
+        tile = self.rng.choice([8, 16, 32])
+        palette = [tuple(self.rng.randint(40, 230) for _ in range(3)) for _ in range(colours)]
+        image = np.zeros((128, 128, 3), np.uint8)
+        for i in range(0, 128, tile):
+            for j in range(0, 128, tile):
+                image[i:i + tile, j:j + tile] = palette[((i + j) // tile) % colours]
+        path = Path(self._textures.name) / f"{name}.png"
+        cv2.imwrite(str(path), image)
+        return self.client.loadTexture(str(path))
+
+    def _static_box(self, half: tuple[float, float, float], position: tuple[float, float, float],
+                    rgba: tuple[float, float, float, float], yaw: float = 0.0, collide: bool = True) -> int:
+        body = build(self.client, [Link("box", None, Shape("box", half, rgba, collide=collide), 0.0, (0, 0, 0))],
+                     position, tuple(p.getQuaternionFromEuler((0, 0, yaw))))
+        return body.id
+
+    def _colour(self) -> tuple[float, float, float, float]:
+        return (self.rng.uniform(0.2, 0.9), self.rng.uniform(0.2, 0.9), self.rng.uniform(0.2, 0.9), 1.0)
+
+    def _build_room(self) -> None:
+        sx, sy = self.scenario.room
+        self.bounds = (-sx / 2 + 0.5, sx / 2 - 0.5, -sy / 2 + 0.5, sy / 2 - 0.5)
+        grey = (0.6, 0.6, 0.6, 1.0)
+        self.floor = self._static_box((sx / 2, sy / 2, 0.05), (0, 0, -0.05),
+                                      self._colour() if self.scenario.random_textures else grey)
+        h = self.scenario.wall_height
+        self.walls = [
+            self._static_box((sx / 2, 0.05, h / 2), (0, sy / 2, h / 2), grey),
+            self._static_box((sx / 2, 0.05, h / 2), (0, -sy / 2, h / 2), grey),
+            self._static_box((0.05, sy / 2, h / 2), (sx / 2, 0, h / 2), grey),
+            self._static_box((0.05, sy / 2, h / 2), (-sx / 2, 0, h / 2), grey),
+        ]
+        if self.scenario.random_textures:
+            self.client.changeVisualShape(self.floor, -1, textureUniqueId=self._texture("floor"))
+            wall_texture = self._texture("wall", colours=2)
+            for wall in self.walls:
+                self.client.changeVisualShape(wall, -1, rgbaColor=self._colour(), textureUniqueId=wall_texture)
+
+    def _free_spot(self, radius: float) -> tuple[float, float]:
+        for _ in range(200):
+            x = self.rng.uniform(self.bounds[0], self.bounds[1])
+            y = self.rng.uniform(self.bounds[2], self.bounds[3])
+            if all(math.hypot(x - ox, y - oy) > radius + orad for ox, oy, orad in self._occupied):
+                self._occupied.append((x, y, radius))
+                return x, y
+        raise RuntimeError(f"no free spot of radius {radius} m left in scenario {self.scenario.name!r}")
+
+    def _add_person(self, start: tuple[float, float, float], walk_only: bool = False) -> Person:
+        kinds = ("walk", "walk", "turn_left", "turn_right") if walk_only else (
+            "walk", "walk", "turn_left", "turn_right", "stop", "wave", "crouch", "sit", "pick_up", "put_down")
+        script = random_script(self.rng, self.scenario.episode_seconds, start, self.bounds, kinds=kinds)
+        return Person(self.client, script, start, self.rng)
+
+    def _build_clutter(self) -> None:
+        sx, sy = self.scenario.room
+        for item in self.scenario.clutter:
+            for _ in range(item.count):
+                if item.kind in ("door", "window"):
+                    self._wall_feature(item.kind, sx, sy)
+                    continue
+                half = {"box": (0.25, 0.25, 0.25), "table": (0.6, 0.4, 0.38), "shelf": (0.2, 0.7, 0.9),
+                        "desk": (0.7, 0.35, 0.37), "steps": (0.6, 0.5, 0.08)}[item.kind]
+                x, y = self._free_spot(math.hypot(half[0], half[1]) + 0.2)
+                yaw = self.rng.uniform(-math.pi, math.pi)
+                if item.kind == "steps":  # three steps, each higher
+                    for k in range(3):
+                        self._static_box((half[0], half[1] - 0.15 * k, half[2] * (k + 1)),
+                                         (x, y, half[2] * (k + 1)), self._colour(), yaw)
+                else:
+                    self._static_box(half, (x, y, half[2]), self._colour(), yaw)
+
+    def _wall_feature(self, kind: str, sx: float, sy: float) -> None:
+        along = self.rng.uniform(-sx / 2 + 1, sx / 2 - 1)
+        side = self.rng.choice([-1, 1]) * (sy / 2 - 0.06)
+        if kind == "door":
+            self._static_box((0.45, 0.02, 1.0), (along, side, 1.0), (0.45, 0.3, 0.15, 1.0), collide=False)
+        else:
+            self._static_box((0.6, 0.02, 0.45), (along, side, 1.5), (0.6, 0.8, 0.95, 1.0), collide=False)
+
+    def _draw_light(self) -> dict[str, object]:
+        elevation = math.radians(self.rng.uniform(*self.scenario.light_elevation_deg))
+        azimuth = self.rng.uniform(-math.pi, math.pi)
+        return {"lightDirection": [math.cos(elevation) * math.cos(azimuth),
+                                   math.cos(elevation) * math.sin(azimuth), math.sin(elevation)],
+                "lightAmbientCoeff": self.rng.uniform(*self.scenario.light_ambient),
+                "lightDiffuseCoeff": 0.5, "lightSpecularCoeff": 0.05}
+
+    # -- running ---------------------------------------------------------------------------
+
+    def step(self, dt: float) -> None:
+        """Advance the world by `dt` seconds: actors along their scripts, then the physics."""
+        self._pending += dt
+        substeps = int(self._pending * PHYSICS_HZ + 1e-9)
+        self._pending -= substeps / PHYSICS_HZ
+        for _ in range(substeps):
+            for person in (self.target, *self.distractors):
+                person.update(1.0 / PHYSICS_HZ)
+            self.client.stepSimulation()
+        self.time += substeps / PHYSICS_HZ
+
+    def _matrices(self) -> tuple[list[float], list[float]]:
+        camera = self.robot.camera_pose()
+        view = self.client.computeViewMatrix(camera.eye.tolist(), (camera.eye + camera.forward).tolist(),
+                                             camera.up.tolist())
+        aspect = self.config.width / self.config.height
+        vfov = math.degrees(2 * math.atan(math.tan(math.radians(D435_HFOV_DEG) / 2) / aspect))
+        projection = self.client.computeProjectionMatrixFOV(vfov, aspect, NEAR, FAR)
+        return view, projection
+
+    def render(self) -> np.ndarray:
+        """The camera image, H x W x 3 RGB."""
+        view, projection = self._matrices()
+        _, _, rgba, _, _ = self.client.getCameraImage(
+            self.config.width, self.config.height, view, projection, renderer=p.ER_TINY_RENDERER,
+            flags=p.ER_NO_SEGMENTATION_MASK, **self._light)
+        return np.asarray(rgba, dtype=np.uint8).reshape(self.config.height, self.config.width, 4)[:, :, :3]
+
+    def _project_box(self, low, high) -> tuple[float, float, float, float] | None:  # type: ignore[no-untyped-def]
+        view, projection = self._matrices()
+        v = np.array(view).reshape(4, 4).T
+        pr = np.array(projection).reshape(4, 4).T
+        corners = np.array([[x, y, z, 1.0] for x in (low[0], high[0]) for y in (low[1], high[1])
+                            for z in (low[2], high[2])]).T
+        clip = pr @ v @ corners
+        if np.any(clip[3] <= NEAR):  # a corner behind the camera: treat as not cleanly in view
+            in_front = clip[3] > NEAR
+            if not in_front.any():
+                return None
+            clip = clip[:, in_front]
+        ndc = clip[:2] / clip[3]
+        xs = (ndc[0] + 1) / 2 * self.config.width
+        ys = (1 - ndc[1]) / 2 * self.config.height
+        box = (max(0.0, xs.min()), max(0.0, ys.min()), min(float(self.config.width), xs.max()),
+               min(float(self.config.height), ys.max()))
+        if box[0] >= box[2] or box[1] >= box[3]:
+            return None
+        return box
+
+    def truth(self) -> Truth:
+        camera = self.robot.camera_pose()
+        x, y, yaw = self.robot.pose()
+        target = (self.target.x, self.target.y, self.target.yaw)
+        dx, dy = target[0] - camera.eye[0], target[1] - camera.eye[1]
+        axis = math.atan2(camera.forward[1], camera.forward[0])
+        bearing = math.atan2(math.sin(math.atan2(dy, dx) - axis), math.cos(math.atan2(dy, dx) - axis))
+        box = self._project_box(*self.target.aabb())
+        return Truth(time=self.time, robot=(x, y, yaw), target=target, distance=math.hypot(dx, dy),
+                     bearing=bearing, in_view=box is not None and abs(bearing) < math.radians(D435_HFOV_DEG / 2 + 10),
+                     box=box, action=self.target.current(), boundaries=self.target.script.boundaries())
+
+    # -- the base's sensors -----------------------------------------------------------------
+
+    def bumper(self) -> int:
+        """Kobuki bumper bits from contacts on the body's front half (0x01 R, 0x02 C, 0x04 L)."""
+        x, y, yaw = self.robot.pose()
+        bits = 0
+        for contact in self.client.getContactPoints(bodyA=self.robot.id, linkIndexA=-1):
+            if contact[2] in self._floor_ids:
+                continue
+            px, py = contact[5][0] - x, contact[5][1] - y
+            angle = math.atan2(math.sin(math.atan2(py, px) - yaw), math.cos(math.atan2(py, px) - yaw))
+            if abs(angle) < math.radians(90):
+                bits |= 0x04 if angle > math.radians(25) else 0x01 if angle < math.radians(-25) else 0x02
+        return bits
+
+    def cliff(self) -> int:
+        """Kobuki cliff bits: no floor within 5 cm under the front, left or right sensor."""
+        x, y, yaw = self.robot.pose()
+        bits = 0
+        for bit, angle in ((0x01, -0.6), (0x02, 0.0), (0x04, 0.6)):
+            sx = x + (BODY_RADIUS - 0.03) * math.cos(yaw + angle)
+            sy = y + (BODY_RADIUS - 0.03) * math.sin(yaw + angle)
+            hit = self.client.rayTest((sx, sy, 0.05), (sx, sy, -0.05))[0]
+            if hit[0] < 0:
+                bits |= bit
+        return bits
+
+    def close(self) -> None:
+        self.client.disconnect()
+        self._textures.cleanup()

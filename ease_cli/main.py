@@ -9,7 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from types import ModuleType
 
-from ease_cli.commands import drive, echo, topics
+from ease_cli.commands import drive, echo, topics, twin
 from ease_cli.options import (
     BusOptions,
     UsageError,
@@ -39,8 +39,7 @@ SUBCOMMANDS = (
     Subcommand("drive", "start the LoCoBot drivers (or the emulated robot) from a config", module=drive),
     Subcommand("agent", "run the EASE agent against whatever publishes the topics",
                arrives_with="the control and runtime issue (#7)"),
-    Subcommand("twin", "run the pybullet digital twin alone",
-               arrives_with="the twin issue (#5)"),
+    Subcommand("twin", "run the pybullet digital twin alone, on the drivers' topics", module=twin),
     Subcommand("train", "learn the policy in the twin",
                arrives_with="the control and runtime issue (#7)"),
     Subcommand("eval", "score policies against the paper's metrics and baselines",

@@ -47,7 +47,8 @@ def posture(action: Action, elapsed: float) -> Posture:
     bump = math.sin(math.pi * u)  # 0 -> 1 -> 0 over the action
     if action.name == "walk":
         swing = 0.5 * math.sin(2 * math.pi * elapsed * max(0.8, 1.6 * action.speed))
-        return Posture(left_hip=swing, right_hip=-swing, left_shoulder=-0.6 * swing, right_shoulder=0.6 * swing)
+        return Posture(left_hip=swing, right_hip=-swing, left_shoulder=-0.6 * swing,
+                       right_shoulder=0.6 * swing)
     if action.name == "wave":
         return Posture(right_shoulder=-2.6 + 0.4 * math.sin(2 * math.pi * 2.0 * elapsed))
     if action.name == "crouch":
@@ -168,7 +169,8 @@ class Person:
         shirt = (rng.uniform(0.1, 0.9), rng.uniform(0.1, 0.9), rng.uniform(0.1, 0.9), 1.0)
         trousers = (rng.uniform(0.05, 0.4), rng.uniform(0.05, 0.4), rng.uniform(0.1, 0.5), 1.0)
         skin = (rng.uniform(0.45, 0.95), rng.uniform(0.3, 0.75), rng.uniform(0.2, 0.6), 1.0)
-        self.body: BuiltBody = build(client, _person_links(shirt, trousers, skin), (self.x, self.y, HIP_HEIGHT))
+        links = _person_links(shirt, trousers, skin)
+        self.body: BuiltBody = build(client, links, (self.x, self.y, HIP_HEIGHT))
         self.id = self.body.id
         self._time = 0.0
         self.update(0.0)

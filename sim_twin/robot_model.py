@@ -20,6 +20,7 @@ BODY_RADIUS, BODY_HEIGHT, BODY_MASS = 0.178, 0.109, 2.4
 WHEEL_WIDTH, WHEEL_Y = 0.021, 0.115
 BODY_CENTRE_Z = WHEEL_RADIUS_M + 0.02 + BODY_HEIGHT / 2  # 2 cm ground clearance
 CASTER_RADIUS = 0.017
+CASTER_LIFT = 0.003
 MAST_HEIGHT = 0.42
 CAMERA_HEIGHT_OVER_BODY = MAST_HEIGHT + 0.05
 D435_HFOV_DEG, D435_VFOV_DEG = 69.0, 42.0
@@ -38,10 +39,12 @@ def _links() -> list[Link]:
              (0, WHEEL_Y, z_wheel), "revolute", (0, 0, 1), _ROT_X_90),
         Link("right_wheel", "base", Shape("cylinder", (WHEEL_RADIUS_M, WHEEL_WIDTH), _GREY), 0.1,
              (0, -WHEEL_Y, z_wheel), "revolute", (0, 0, 1), _ROT_X_90),
+        # The casters ride 3 mm above the floor, so the weight rests on the driven wheels (as on
+        # the Kobuki, whose casters are sprung) and a caster only catches the body as it pitches.
         Link("front_caster", "base", Shape("sphere", (CASTER_RADIUS,), _GREY), 0.02,
-             (0.13, 0, CASTER_RADIUS - BODY_CENTRE_Z)),
+             (0.13, 0, CASTER_RADIUS + CASTER_LIFT - BODY_CENTRE_Z)),
         Link("rear_caster", "base", Shape("sphere", (CASTER_RADIUS,), _GREY), 0.02,
-             (-0.13, 0, CASTER_RADIUS - BODY_CENTRE_Z)),
+             (-0.13, 0, CASTER_RADIUS + CASTER_LIFT - BODY_CENTRE_Z)),
         Link("mast", "base", Shape("box", (0.015, 0.015, MAST_HEIGHT / 2), _DARK, (0, 0, MAST_HEIGHT / 2),
                                    collide=False), 0.3, (-0.05, 0, top)),
         Link("pan", "mast", Shape("box", (0.02, 0.03, 0.015), _DARK, collide=False), 0.05,

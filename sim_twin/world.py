@@ -119,8 +119,8 @@ class TwinWorld:
 
     def _static_box(self, half: tuple[float, float, float], position: tuple[float, float, float],
                     rgba: tuple[float, float, float, float], yaw: float = 0.0, collide: bool = True) -> int:
-        body = build(self.client, [Link("box", None, Shape("box", half, rgba, collide=collide), 0.0, (0, 0, 0))],
-                     position, tuple(p.getQuaternionFromEuler((0, 0, yaw))))
+        link = Link("box", None, Shape("box", half, rgba, collide=collide), 0.0, (0, 0, 0))
+        body = build(self.client, [link], position, tuple(p.getQuaternionFromEuler((0, 0, yaw))))
         return body.id
 
     def _colour(self) -> tuple[float, float, float, float]:
@@ -143,7 +143,8 @@ class TwinWorld:
             self.client.changeVisualShape(self.floor, -1, textureUniqueId=self._texture("floor"))
             wall_texture = self._texture("wall", colours=2)
             for wall in self.walls:
-                self.client.changeVisualShape(wall, -1, rgbaColor=self._colour(), textureUniqueId=wall_texture)
+                self.client.changeVisualShape(wall, -1, rgbaColor=self._colour(),
+                                              textureUniqueId=wall_texture)
 
     def _free_spot(self, radius: float) -> tuple[float, float]:
         for _ in range(200):
@@ -253,8 +254,9 @@ class TwinWorld:
         axis = math.atan2(camera.forward[1], camera.forward[0])
         bearing = math.atan2(math.sin(math.atan2(dy, dx) - axis), math.cos(math.atan2(dy, dx) - axis))
         box = self._project_box(*self.target.aabb())
+        in_view = box is not None and abs(bearing) < math.radians(D435_HFOV_DEG / 2 + 10)
         return Truth(time=self.time, robot=(x, y, yaw), target=target, distance=math.hypot(dx, dy),
-                     bearing=bearing, in_view=box is not None and abs(bearing) < math.radians(D435_HFOV_DEG / 2 + 10),
+                     bearing=bearing, in_view=in_view,
                      box=box, action=self.target.current(), boundaries=self.target.script.boundaries())
 
     # -- the base's sensors -----------------------------------------------------------------

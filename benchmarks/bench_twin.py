@@ -1,0 +1,62 @@
+"""Twin speed: simulated camera frames per second (physics for one frame + TinyRenderer render)
+at 224x224 and 640x480 in the `urban` scenario, on one core, against the 30 fps camera rate.
+
+    .venv/bin/python benchmarks/bench_twin.py [--quick]
+
+Writes benchmarks/results/twin.json (not with --quick).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+from sim_twin.world import TwinWorld, WorldConfig
+
+RESULTS = Path(__file__).parent / "results" / "twin.json"
+CAMERA_FPS = 30.0
+
+
+def frames_per_second(width: int, height: int, frames: int) -> float:
+    world = TwinWorld(WorldConfig(scenario="urban", seed=0, width=width, height=height))
+    try:
+        world.step(1 / CAMERA_FPS)
+        world.render()  # warm up
+        started = time.perf_counter()
+        for _ in range(frames):
+            world.step(1 / CAMERA_FPS)
+            world.render()
+            world.truth()
+        return frames / (time.perf_counter() - started)
+    finally:
+        world.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core, as the issue asks
+    record: dict[str, object] = {}
+    for width, height, frames in ((224, 224, 150), (640, 480, 40)):
+        fps = frames_per_second(width, height, frames // (5 if args.quick else 1))
+        record[f"twin_{width}x{height}"] = {
+            "value": fps, "baseline": CAMERA_FPS, "ratio": fps / CAMERA_FPS,
+            "unit": "simulated frames per second (physics + render + ground truth), one core",
+            "target": 1.0, "met": fps >= CAMERA_FPS}
+    record["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version()}
+    record["date"] = time.strftime("%Y-%m-%d")
+    record["command"] = " ".join(["python benchmarks/bench_twin.py", *sys.argv[1:]])
+    print(json.dumps(record, indent=2))
+    if not args.quick:
+        RESULTS.write_text(json.dumps(record, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,62 @@
+"""`ease twin`: the pybullet digital twin alone, on the drivers' topics."""
+
+from __future__ import annotations
+
+import argparse
+import re
+import threading
+
+from ease_cli.options import BusOptions, UsageError
+from firmware_bridge.bus.node import Node
+from sim_twin import scenarios
+
+
+def _size(text: str) -> tuple[int, int]:
+    match = re.fullmatch(r"(\d+)x(\d+)", text)
+    if not match or not (16 <= int(match[1]) <= 1920 and 16 <= int(match[2]) <= 1080):
+        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT like 224x224 or 640x480, not {text!r}")
+    return int(match[1]), int(match[2])
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenario", default="room", help=f"one of {', '.join(sorted(scenarios.SCENARIOS))}")
+    parser.add_argument("--seed", type=int, default=0, help="the same seed repeats the same episode")
+    parser.add_argument("--size", type=_size, default=(224, 224), help="camera WIDTHxHEIGHT (224x224)")
+    parser.add_argument("--fps", type=float, default=30.0)
+    parser.add_argument("--lockstep", action="store_true",
+                        help="advance one frame per velocity command instead of in real time")
+    parser.add_argument("--duration", type=float, help="stop after this many simulated seconds")
+    parser.add_argument("--clutter-scale", type=float, help="scale the scenario's clutter")
+    parser.add_argument("--distractors", type=int, help="number of distractor people")
+    parser.add_argument("--devices", action="store_true",
+                        help="back the emulated Kobuki and Dynamixel firmware with the physics")
+
+
+def run(args: argparse.Namespace, bus: BusOptions) -> int:
+    from sim_twin.node import TwinConfig, TwinNode
+    from sim_twin.world import WorldConfig
+
+    if args.devices:
+        raise UsageError("--devices (the twin behind the emulated firmware) is not available yet; "
+                         "run `ease drive --config configs/emulated.toml` for the drivers against "
+                         "emulated firmware, or `ease twin` for the twin on the bus")
+    if args.scenario not in scenarios.SCENARIOS:
+        known = ", ".join(sorted(scenarios.SCENARIOS))
+        raise UsageError(f"unknown scenario {args.scenario!r}; known: {known}")
+    width, height = args.size
+    config = TwinConfig(world=WorldConfig(scenario=args.scenario, seed=args.seed, width=width, height=height,
+                                          clutter_scale=args.clutter_scale, distractors=args.distractors),
+                        fps=args.fps, lockstep=args.lockstep)
+    stop = threading.Event()
+    with Node("twin", robot=bus.robot, profile=bus.session_profile()) as node:
+        twin = TwinNode(node, config)
+        print(f"ease twin: {args.scenario} (seed {args.seed}) at {width}x{height}, "
+              f"{'lock-step' if args.lockstep else 'real time'}; Ctrl-C stops", flush=True)
+        try:
+            twin.run(stop, args.duration)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            twin.close()
+        print(f"ease twin: {twin.frames} frames in {twin.world.time:.1f} simulated seconds", flush=True)
+    return 0

@@ -1,0 +1,211 @@
+"""The twin node (`ease twin`): the digital twin on the bus, with exactly the drivers' topics.
+
+Camera frames at 30 fps (and ground truth with each), odometry and base sensors at 50 Hz (bumpers
+from contacts, cliffs from rays), joint states at 100 Hz, status at 1 Hz. Velocity commands go
+through the same `BaseSafety` as on the robot (watchdog, limits, interlocks, e-stop); joint and
+pan/tilt commands through the same limit check as the arm driver. Real time by default (it says
+when rendering falls behind and publishes the rate it achieves); `lockstep` advances one frame
+only after a velocity command, so results do not depend on the machine's speed.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+
+from drivers.locobot.base_canopen import DifferentialDrive
+from drivers.locobot.base_intake import BaseCommandIntake
+from drivers.locobot.rate import RateMeter
+from drivers.locobot.robots import LOCOBOT_WX250S, JointCommandError, check_joint_command
+from drivers.locobot.safety import BaseLimits, BaseSafety
+from firmware_bridge.bus.messages import (
+    BaseSensors,
+    BaseStatus,
+    ChargerState,
+    DriverState,
+    DriverStatus,
+    GroundTruth,
+    Header,
+    JointStates,
+    LeftCentreRight,
+    LinkState,
+    Odometry,
+    Pose2D,
+    RawImage,
+)
+from firmware_bridge.bus.node import Node
+from firmware_bridge.bus.topics import Topic
+from firmware_bridge.protocols.kobuki.kinematics import WHEEL_RADIUS_M, WHEELBASE_M
+from sim_twin.world import TwinWorld, WorldConfig
+
+log = logging.getLogger(__name__)
+TICK_S = 0.01  # the joint-state period; everything else runs on multiples of simulated time
+
+
+@dataclass(frozen=True)
+class TwinConfig:
+    world: WorldConfig = field(default_factory=WorldConfig)
+    fps: float = 30.0
+    lockstep: bool = False
+    limits: BaseLimits = field(default_factory=BaseLimits)
+
+
+class Every:
+    """Due once per `period` of simulated time."""
+
+    def __init__(self, period: float) -> None:
+        self.period, self.next = period, 0.0
+
+    def due(self, now: float) -> bool:
+        if now + 1e-9 < self.next:
+            return False
+        self.next += self.period
+        if self.next < now:  # far behind: skip, do not burst
+            self.next = now + self.period
+        return True
+
+
+class TwinNode:
+    def __init__(self, node: Node, config: TwinConfig) -> None:
+        self.node, self.config = node, config
+        self.world = TwinWorld(config.world)
+        self.safety = BaseSafety(config.limits)
+        self.intake = BaseCommandIntake(node, self.safety)
+        self.joint_commands = node.subscribe(Topic.ARM_JOINT_COMMAND, capacity=32)
+        self.pan_tilt_commands = node.subscribe(Topic.PAN_TILT_COMMAND, capacity=32)
+        self.odometry = DifferentialDrive(WHEEL_RADIUS_M, WHEELBASE_M)
+        out = node.publisher
+        self._camera, self._truth = out(Topic.CAMERA_COLOR), out(Topic.SIM_GROUND_TRUTH)
+        self._odometry, self._sensors = out(Topic.BASE_ODOMETRY), out(Topic.BASE_SENSORS)
+        self._base_status, self._joints = out(Topic.BASE_STATUS), out(Topic.ARM_JOINT_STATES)
+        self._camera_status, self._arm_status = out(Topic.CAMERA_STATUS), out(Topic.ARM_STATUS)
+        self.frame_clock, self.base_clock = Every(1.0 / config.fps), Every(0.02)
+        self.joint_clock, self.status_clock = Every(0.01), Every(1.0)
+        self.epoch_ns = time.time_ns()
+        self.frames = 0
+        self.rejected_joint_commands = 0
+        self.frame_rate = RateMeter()
+        self.behind = False
+
+    def _stamp(self) -> Header:
+        return Header(stamp_ns=self.epoch_ns + round(self.world.time * 1e9), seq=0)
+
+    # -- inputs -------------------------------------------------------------------------------
+
+    def _take_commands(self, now: float) -> None:
+        self.intake.take(now)
+        commands = [(i.message.names, i.message.positions)
+                    for i in iter(lambda: self.joint_commands.recv(0), None)]
+        commands += [(("pan", "tilt"), (i.message.pan, i.message.tilt))
+                     for i in iter(lambda: self.pan_tilt_commands.recv(0), None)]
+        for names, positions in commands:
+            try:
+                goals = check_joint_command(LOCOBOT_WX250S, names, positions)
+            except JointCommandError as exc:
+                self.rejected_joint_commands += 1
+                log.warning("joint command rejected: %s", exc)
+                continue
+            self.world.robot.set_joint_targets({joint.name: angle for joint, angle in goals.items()})
+
+    # -- one tick of simulated time --------------------------------------------------------------
+
+    def tick(self) -> None:
+        sim = self.world.time
+        self._take_commands(sim)
+        self.safety.on_sensors(bumper=bool(self.world.bumper()), cliff=bool(self.world.cliff()),
+                               wheel_drop=False, now=sim)
+        out = self.safety.output(sim, TICK_S)
+        half = out.angular * WHEELBASE_M / 2.0
+        self.world.robot.set_wheel_speeds(out.linear - half, out.linear + half)
+        self.world.step(TICK_S)
+        now = self.world.time
+        if self.joint_clock.due(now):
+            self._publish_joints()
+        if self.base_clock.due(now):
+            self._publish_base()
+        if self.frame_clock.due(now):
+            self._publish_frame()
+        if self.status_clock.due(now):
+            self._publish_status()
+
+    def _publish_frame(self) -> None:
+        image = self.world.render()
+        header = Header(stamp_ns=self._stamp().stamp_ns, seq=self.frames)
+        self._camera.publish(RawImage.from_array(image, header=header), keep_header=True)
+        truth = self.world.truth()
+        self._truth.publish(GroundTruth(
+            frame_seq=self.frames, robot=Pose2D(x=truth.robot[0], y=truth.robot[1], theta=truth.robot[2]),
+            target=Pose2D(x=truth.target[0], y=truth.target[1], theta=truth.target[2]),
+            target_distance=truth.distance, target_bearing=truth.bearing, target_in_view=truth.in_view,
+            target_box=tuple(float(v) for v in truth.box) if truth.box else None,
+            action=truth.action.action.name, action_index=truth.action.index,
+            action_start_ns=self.epoch_ns + round(truth.action.start * 1e9),
+            scenario=self.world.scenario.name))
+        self.frames += 1
+        self.frame_rate.tick(time.monotonic())
+
+    def _publish_base(self) -> None:
+        x, y, theta = self.odometry.update(*self.world.robot.wheel_angles())
+        linear, angular = self.world.robot.velocity()
+        self._odometry.publish(Odometry(x=x, y=y, theta=theta, linear_x=linear, angular_z=angular))
+        bumper, cliff = self.world.bumper(), self.world.cliff()
+        self._sensors.publish(BaseSensors(
+            bumper=LeftCentreRight(left=bool(bumper & 4), centre=bool(bumper & 2), right=bool(bumper & 1)),
+            cliff=LeftCentreRight(left=bool(cliff & 4), centre=bool(cliff & 2), right=bool(cliff & 1)),
+            battery_voltage=16.2, battery_percent=91.0, charger=ChargerState.DISCHARGING))
+
+    def _publish_joints(self) -> None:
+        positions, velocities = self.world.robot.joint_states()
+        self._joints.publish(JointStates(names=self.world.robot.JOINTS, positions=tuple(positions),
+                                         velocities=tuple(velocities), efforts=()))
+
+    def _publish_status(self) -> None:
+        rate = self.frame_rate.rate_hz(time.monotonic())
+        faults = self.safety.active_faults()
+        self._base_status.publish(BaseStatus(
+            link=LinkState.ALIVE, firmware_version="twin", counters={
+                **self.safety.counters.as_dict(), "rejected_commands": self.intake.rejected},
+            faults=tuple(faults), estop_latched=self.safety.estop_latched))
+        behind = f"rendering behind real time: {rate:.1f} of {self.config.fps:g} fps"
+        camera_faults = (behind,) if self.behind else ()
+        self._camera_status.publish(DriverStatus(
+            driver="camera", state=DriverState.DEGRADED if self.behind else DriverState.RUNNING,
+            rate_hz=rate, counters={"frames": self.frames}, faults=camera_faults,
+            detail=f"twin {self.world.scenario.name} seed {self.config.world.seed} "
+                   f"{self.config.world.width}x{self.config.world.height}"))
+        self._arm_status.publish(DriverStatus(
+            driver="arm", state=DriverState.RUNNING, rate_hz=100.0,
+            counters={"rejected_commands": self.rejected_joint_commands}))
+
+    # -- the loop --------------------------------------------------------------------------------
+
+    def run(self, stop: threading.Event, duration: float | None = None) -> None:
+        started = time.monotonic()
+        while not stop.is_set() and (duration is None or self.world.time < duration):
+            if self.config.lockstep:
+                frames = self.frames
+                while self.frames == frames and not stop.is_set():
+                    self.tick()
+                self._wait_for_command(stop)
+                continue
+            self.tick()
+            lag = self.world.time - (time.monotonic() - started)
+            if lag > 0:
+                stop.wait(lag)
+                self.behind = False
+            elif lag < -0.25 and not self.behind:
+                self.behind = True
+                log.warning("the twin is %.2f s behind real time; publishing the rate it achieves", -lag)
+
+    def _wait_for_command(self, stop: threading.Event) -> None:
+        """Lock-step: the next frame waits for the agent's command on this one."""
+        while not stop.is_set():
+            item = self.intake.commands.recv(timeout=0.5)
+            if item is not None:
+                self.safety.on_command(item.message.linear_x, item.message.angular_z, self.world.time)
+                return
+
+    def close(self) -> None:
+        self.world.close()

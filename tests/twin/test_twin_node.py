@@ -1,0 +1,105 @@
+"""`ease twin` as its own process: the drivers' topics, at their rates, and commands obeyed."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from waiting import wait_for
+
+from firmware_bridge.bus.messages import (
+    BaseSensors,
+    GroundTruth,
+    JointCommand,
+    JointStates,
+    Odometry,
+    RawImage,
+    VelocityCommand,
+)
+from firmware_bridge.bus.node import Node
+from firmware_bridge.bus.topics import Topic
+
+pytestmark = pytest.mark.integration
+RATES = {Topic.CAMERA_COLOR: (30, RawImage), Topic.SIM_GROUND_TRUTH: (30, GroundTruth),
+         Topic.BASE_ODOMETRY: (50, Odometry), Topic.BASE_SENSORS: (50, BaseSensors),
+         Topic.ARM_JOINT_STATES: (100, JointStates)}
+
+
+def count_for(subscriptions: dict, seconds: float) -> dict:
+    counts = dict.fromkeys(subscriptions, 0)
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        for topic, subscription in subscriptions.items():
+            while (item := subscription.recv(timeout=0)) is not None:
+                assert isinstance(item.message, RATES[topic][1])
+                counts[topic] += 1
+        time.sleep(0.01)
+    return counts
+
+
+def test_the_twin_publishes_the_driver_topics_at_their_rates(spawn, profile) -> None:
+    twin = spawn("twin", "--scenario", "urban", "--duration", "60", ease=True)
+    with Node("agent_stand_in", profile=profile) as node:
+        subscriptions = {t: node.subscribe(t, capacity=1024) for t in RATES}
+        assert subscriptions[Topic.CAMERA_COLOR].recv(timeout=60) is not None, twin.stderr_text()
+        counts = count_for(subscriptions, 3.0)
+    for topic, (rate, _) in RATES.items():
+        assert counts[topic] / 3.0 > 0.5 * rate, (topic, counts[topic])  # generous: a shared machine
+
+
+def test_the_twin_obeys_velocity_and_joint_commands_with_the_drivers_rules(spawn, profile) -> None:
+    spawn("twin", "--duration", "60", ease=True)
+    with Node("agent_stand_in", profile=profile) as node:
+        odometry = node.subscribe(Topic.BASE_ODOMETRY, newest_only=True)
+        joints = node.subscribe(Topic.ARM_JOINT_STATES, newest_only=True)
+        status = node.subscribe(Topic.ARM_STATUS, newest_only=True)
+        assert odometry.recv(timeout=60) is not None
+        commands = node.publisher(Topic.BASE_CMD_VEL)
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline:
+            commands.publish(VelocityCommand(linear_x=0.2, angular_z=0.0))
+            time.sleep(0.05)
+        moving = odometry.recv(timeout=2).message
+        assert moving.x > 0.15 and moving.linear_x > 0.1
+        time.sleep(1.2)  # silence: the watchdog stops the twin's base as it would the robot's
+        assert abs(odometry.recv(timeout=2).message.linear_x) < 0.02
+        arm = node.publisher(Topic.ARM_JOINT_COMMAND)
+        arm.publish(JointCommand(names=("waist",), positions=(0.6,)))
+        arm.publish(JointCommand(names=("elbow",), positions=(3.0,)))  # beyond its limit: refused
+
+        def waist() -> float:
+            item = joints.recv(timeout=2)
+            return dict(zip(item.message.names, item.message.positions, strict=True))["waist"]
+
+        assert wait_for(lambda: abs(waist() - 0.6) < 0.05, 10)
+        assert wait_for(lambda: (s := status.recv(timeout=2)) is not None
+                        and s.message.counters["rejected_commands"] == 1, 10)
+
+
+def test_lockstep_advances_only_when_commanded(spawn, profile) -> None:
+    spawn("twin", "--lockstep", "--duration", "60", ease=True)
+    with Node("trainer", profile=profile) as node:
+        frames = node.subscribe(Topic.CAMERA_COLOR, capacity=64)
+        commands = node.publisher(Topic.BASE_CMD_VEL)
+        first = frames.recv(timeout=60)
+        assert first is not None
+        time.sleep(1.0)
+        assert frames.recv(timeout=0) is None  # no command, no new frame
+        seqs, stamps = [], [first.message.header.stamp_ns]
+        for _ in range(5):
+            commands.publish(VelocityCommand(linear_x=0.0, angular_z=0.0))
+            item = frames.recv(timeout=10)
+            assert item is not None
+            seqs.append(item.message.header.seq)
+            stamps.append(item.message.header.stamp_ns)
+        assert seqs == list(range(first.message.header.seq + 1, first.message.header.seq + 6))
+        # Stamps are simulated time: exactly one frame apart, however long the agent took.
+        steps_ms = [(b - a) / 1e6 for a, b in zip(stamps, stamps[1:], strict=False)]
+        assert all(abs(step - 1000 / 30) < 5 for step in steps_ms), steps_ms
+
+
+def test_unknown_scenario_and_devices_mode_are_explained(spawn) -> None:
+    bad = spawn("twin", "--scenario", "moon", ease=True)
+    assert bad.process.wait(60) == 2 and "unknown scenario 'moon'" in bad.stderr_text()
+    devices = spawn("twin", "--devices", ease=True)
+    assert devices.process.wait(60) == 2 and "not available yet" in devices.stderr_text()

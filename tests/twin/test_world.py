@@ -1,0 +1,156 @@
+"""The twin's world in-process: real pybullet, deterministic, physical, with honest ground truth."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from drivers.locobot.base_canopen import DifferentialDrive
+from firmware_bridge.protocols.kobuki.kinematics import WHEEL_RADIUS_M, WHEELBASE_M
+from sim_twin import scenarios
+from sim_twin.people import Action, Script
+from sim_twin.world import TwinWorld, WorldConfig
+
+
+@pytest.fixture
+def world():
+    twin = TwinWorld(WorldConfig(scenario="room", seed=7))
+    yield twin
+    twin.close()
+
+
+def test_same_seed_gives_the_same_frames_and_truth() -> None:
+    runs = []
+    for _ in range(2):
+        twin = TwinWorld(WorldConfig(scenario="urban", seed=11))
+        frames, truths = [], []
+        for _ in range(10):
+            twin.step(1 / 30)
+            frames.append(twin.render())
+            truths.append(twin.truth())
+        twin.close()
+        runs.append((frames, truths))
+    assert all(np.array_equal(a, b) for a, b in zip(runs[0][0], runs[1][0], strict=True))
+    assert [t.target for t in runs[0][1]] == [t.target for t in runs[1][1]]
+    other = TwinWorld(WorldConfig(scenario="urban", seed=12))
+    other.step(1 / 30)
+    assert not np.array_equal(other.render(), runs[0][0][0])
+    other.close()
+
+
+def test_the_robot_drives_as_commanded_and_wheel_odometry_follows(world: TwinWorld) -> None:
+    odometry = DifferentialDrive(WHEEL_RADIUS_M, WHEELBASE_M)
+    odometry.update(*world.robot.wheel_angles())
+    world.robot.set_wheel_speeds(0.2, 0.2)
+    for _ in range(100):  # 2 s
+        world.step(0.02)
+        odometry.update(*world.robot.wheel_angles())
+    x, y, yaw = world.robot.pose()
+    assert x == pytest.approx(0.4, abs=0.05) and abs(y) < 0.02 and abs(yaw) < 0.03
+    assert odometry.x == pytest.approx(x, abs=0.02)
+    # Spin in place: the wheels turn opposite ways.
+    world.robot.set_wheel_speeds(-0.1, 0.1)
+    for _ in range(50):
+        world.step(0.02)
+    assert world.robot.pose()[2] == pytest.approx(2 * 0.1 / WHEELBASE_M, abs=0.15)
+
+
+def test_driving_into_a_wall_presses_the_bumper(world: TwinWorld) -> None:
+    world.robot.set_wheel_speeds(-0.3, 0.3)  # turn to face the free side first
+    for _ in range(int(math.pi / (0.6 / WHEELBASE_M) / 0.02)):
+        world.step(0.02)
+    world.robot.set_wheel_speeds(0.3, 0.3)
+    pressed = 0
+    for _ in range(1000):  # up to 20 s towards the wall 5 m away
+        world.step(0.02)
+        pressed = world.bumper()
+        if pressed:
+            break
+    assert pressed & 0x02 or pressed & 0x01 or pressed & 0x04
+    assert world.cliff() == 0  # the floor is everywhere in this room
+
+
+def test_ground_truth_boundaries_are_the_actors_script() -> None:
+    script = Script([Action("stop", 0.5), Action("wave", 0.7), Action("walk", 0.6, 0.5), Action("sit", 1.0)])
+    assert script.boundaries() == pytest.approx([0.5, 1.2, 1.8])
+    twin = TwinWorld(WorldConfig(seed=3))
+    twin.target.script = script
+    changes, last = [], None
+    for _ in range(80):
+        twin.step(1 / 30)
+        name = twin.truth().action.action.name
+        if name != last:
+            changes.append((round(twin.time, 3), name))
+            last = name
+    twin.close()
+    assert [name for _, name in changes] == ["stop", "wave", "walk", "sit"]
+    for (time_seen, _), boundary in zip(changes[1:], script.boundaries(), strict=True):
+        assert boundary <= time_seen < boundary + 1 / 30 + 1e-6
+
+
+def test_the_person_is_in_the_image_where_the_truth_says() -> None:
+    twin = TwinWorld(WorldConfig(scenario="room", seed=5, random_textures=False))
+    twin.step(1 / 30)
+    truth = twin.truth()
+    with_person = twin.render().astype(int)
+    twin.client.resetBasePositionAndOrientation(twin.target.id, (0, 0, -10), (0, 0, 0, 1))
+    without = twin.render().astype(int)
+    twin.close()
+    assert truth.in_view and truth.box is not None
+    changed = np.abs(with_person - without).sum(axis=2) > 30
+    x0, y0, x1, y1 = (int(v) for v in truth.box)
+    inside = changed[y0:y1 + 1, x0:x1 + 1].sum()
+    assert changed.sum() > 200 and inside / changed.sum() > 0.95
+    assert abs(truth.bearing) < math.radians(10) and truth.distance == pytest.approx(2.5, abs=0.3)
+
+
+def test_tracking_reward_is_advat(world: TwinWorld) -> None:
+    truth = world.truth()
+    expected = max(1 - abs(truth.bearing) / math.radians(45) - abs(truth.distance - 2.5) / 2.5, -1)
+    assert truth.tracking_reward == pytest.approx(expected) and truth.tracking_reward > 0.8
+
+
+@pytest.mark.parametrize("name", ["room", "city", "urban", "office"])
+def test_every_scenario_builds_with_its_clutter_and_people(name: str) -> None:
+    twin = TwinWorld(WorldConfig(scenario=name, seed=1))
+    assert len(twin.distractors) == scenarios.get(name).distractors
+    bodies = twin.client.getNumBodies()
+    twin.close()
+    assert bodies >= 7 + (0 if name == "room" else 5)
+
+
+def test_a_new_scenario_is_data_not_engine_code() -> None:
+    name = "test_corridor"
+    if name not in scenarios.SCENARIOS:
+        scenarios.register(scenarios.Scenario(name, "a long corridor", room=(14.0, 4.0),
+                                              clutter=(scenarios.Furniture("box", 2),), distractors=1))
+    twin = TwinWorld(WorldConfig(scenario=name, seed=2))
+    assert len(twin.distractors) == 1 and twin.bounds[1] == pytest.approx(6.5)
+    twin.close()
+    with pytest.raises(KeyError, match="known: city"):
+        scenarios.get("nowhere")
+
+
+@pytest.mark.parametrize("env_id", ["EaseTrack-Room-v0", "EaseTrack-City-v0", "EaseTrack-Urban-v0",
+                                    "EaseTrack-Office-v0"])
+def test_gymnasium_environments_pass_the_checker(env_id: str) -> None:
+    env = gym.make(env_id, width=64, height=64)
+    check_env(env.unwrapped, skip_render_check=False)
+    observation, info = env.reset(seed=1)
+    assert observation.shape == (64, 64, 3) and {"bearing", "box", "action"} <= set(info)
+    env.close()
+
+
+def test_an_episode_ends_when_the_target_is_lost() -> None:
+    env = gym.make("EaseTrack-Room-v0", width=32, height=32)
+    env.reset(seed=4)
+    steps, terminated = 0, False
+    while not terminated and steps < 500:
+        _, reward, terminated, truncated, _ = env.step(3)  # turn left forever: the target leaves
+        steps += 1
+    env.close()
+    assert terminated and steps < 400

@@ -88,4 +88,8 @@ def build(client: BulletClient, links: list[Link], base_position: Vec3,
     built = BuiltBody(body, {base.name: -1})
     for i, link in enumerate(rest):
         built.links[link.name] = i
+        if link.mass > 0 and (link.shape is None or not link.shape.collide):
+            # pybullet takes inertia from the collision shape; without one a link has none and
+            # its joint cannot be driven. Give it that of a small solid.
+            client.changeDynamics(body, i, localInertiaDiagonal=[link.mass * 1e-3] * 3)
     return built

@@ -5,7 +5,9 @@ from contacts, cliffs from rays), joint states at 100 Hz, status at 1 Hz. Veloci
 through the same `BaseSafety` as on the robot (watchdog, limits, interlocks, e-stop); joint and
 pan/tilt commands through the same limit check as the arm driver. Real time by default (it says
 when rendering falls behind and publishes the rate it achieves); `lockstep` advances one frame
-only after a velocity command, so results do not depend on the machine's speed.
+only after a velocity command, so results do not depend on the machine's speed. In device mode
+(`sim_twin.devices`) the twin backs the emulated firmware instead and the real drivers publish
+the base and arm topics; the twin still publishes the camera and the ground truth.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import logging
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from drivers.locobot.base_canopen import DifferentialDrive
 from drivers.locobot.base_intake import BaseCommandIntake
@@ -38,6 +41,7 @@ from firmware_bridge.bus.messages import (
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
 from firmware_bridge.protocols.kobuki.kinematics import WHEEL_RADIUS_M, WHEELBASE_M
+from sim_twin.devices import TwinDevices
 from sim_twin.world import TwinWorld, WorldConfig
 
 log = logging.getLogger(__name__)
@@ -50,6 +54,10 @@ class TwinConfig:
     fps: float = 30.0
     lockstep: bool = False
     limits: BaseLimits = field(default_factory=BaseLimits)
+    #: Device mode: back emulated firmware on these device paths instead of publishing the base
+    #: and arm topics (the drivers publish them).
+    kobuki_link: Path | None = None
+    dynamixel_link: Path | None = None
 
 
 class Every:
@@ -88,6 +96,10 @@ class TwinNode:
         self.rejected_joint_commands = 0
         self.frame_rate = RateMeter()
         self.behind = False
+        self.lock = threading.Lock()
+        self.devices: TwinDevices | None = None
+        if config.kobuki_link is not None and config.dynamixel_link is not None:
+            self.devices = TwinDevices(self.world, config.kobuki_link, config.dynamixel_link).start()
 
     def _stamp(self) -> Header:
         return Header(stamp_ns=self.epoch_ns + round(self.world.time * 1e9), seq=0)
@@ -112,6 +124,25 @@ class TwinNode:
     # -- one tick of simulated time --------------------------------------------------------------
 
     def tick(self) -> None:
+        with self.lock:
+            if self.devices is not None:  # the drivers command the robot through the firmware
+                self.devices.apply()
+            else:
+                self._drive_from_the_bus()
+            self.world.step(TICK_S)
+            if self.devices is not None:
+                self.devices.observe()
+            now = self.world.time
+            if self.devices is None and self.joint_clock.due(now):
+                self._publish_joints()
+            if self.devices is None and self.base_clock.due(now):
+                self._publish_base()
+            if self.frame_clock.due(now):
+                self._publish_frame()
+        if self.status_clock.due(now):
+            self._publish_status()
+
+    def _drive_from_the_bus(self) -> None:
         sim = self.world.time
         self._take_commands(sim)
         self.safety.on_sensors(bumper=bool(self.world.bumper()), cliff=bool(self.world.cliff()),
@@ -119,16 +150,6 @@ class TwinNode:
         out = self.safety.output(sim, TICK_S)
         half = out.angular * WHEELBASE_M / 2.0
         self.world.robot.set_wheel_speeds(out.linear - half, out.linear + half)
-        self.world.step(TICK_S)
-        now = self.world.time
-        if self.joint_clock.due(now):
-            self._publish_joints()
-        if self.base_clock.due(now):
-            self._publish_base()
-        if self.frame_clock.due(now):
-            self._publish_frame()
-        if self.status_clock.due(now):
-            self._publish_status()
 
     def _publish_frame(self) -> None:
         image = self.world.render()
@@ -163,18 +184,19 @@ class TwinNode:
 
     def _publish_status(self) -> None:
         rate = self.frame_rate.rate_hz(time.monotonic())
+        behind = f"rendering behind real time: {rate:.1f} of {self.config.fps:g} fps"
+        self._camera_status.publish(DriverStatus(
+            driver="camera", state=DriverState.DEGRADED if self.behind else DriverState.RUNNING,
+            rate_hz=rate, counters={"frames": self.frames}, faults=(behind,) if self.behind else (),
+            detail=f"twin {self.world.scenario.name} seed {self.config.world.seed} "
+                   f"{self.config.world.width}x{self.config.world.height}"))
+        if self.devices is not None:
+            return  # the drivers report the base and the arm
         faults = self.safety.active_faults()
         self._base_status.publish(BaseStatus(
             link=LinkState.ALIVE, firmware_version="twin", counters={
                 **self.safety.counters.as_dict(), "rejected_commands": self.intake.rejected},
             faults=tuple(faults), estop_latched=self.safety.estop_latched))
-        behind = f"rendering behind real time: {rate:.1f} of {self.config.fps:g} fps"
-        camera_faults = (behind,) if self.behind else ()
-        self._camera_status.publish(DriverStatus(
-            driver="camera", state=DriverState.DEGRADED if self.behind else DriverState.RUNNING,
-            rate_hz=rate, counters={"frames": self.frames}, faults=camera_faults,
-            detail=f"twin {self.world.scenario.name} seed {self.config.world.seed} "
-                   f"{self.config.world.width}x{self.config.world.height}"))
         self._arm_status.publish(DriverStatus(
             driver="arm", state=DriverState.RUNNING, rate_hz=100.0,
             counters={"rejected_commands": self.rejected_joint_commands}))
@@ -208,4 +230,6 @@ class TwinNode:
                 return
 
     def close(self) -> None:
+        if self.devices is not None:
+            self.devices.stop()
         self.world.close()

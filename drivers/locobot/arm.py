@@ -73,7 +73,11 @@ class ArmDriver:
         self._next_status = 0.0
         self._next_health = 0.0
         self._master_ids = [j.servo_id for j in self.arm.joints]
-        self.start_up()
+        try:
+            self.start_up()
+        except (d.DynamixelError, SerialLinkError) as exc:
+            self.link.close()
+            raise DeviceRefused(f"setting up the servos on {config.port} failed: {exc}") from None
 
     # -- start-up -------------------------------------------------------------------------
 

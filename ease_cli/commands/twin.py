@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import re
 import threading
+from pathlib import Path
 
 from ease_cli.options import BusOptions, UsageError
 from firmware_bridge.bus.node import Node
@@ -29,29 +30,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--clutter-scale", type=float, help="scale the scenario's clutter")
     parser.add_argument("--distractors", type=int, help="number of distractor people")
     parser.add_argument("--devices", action="store_true",
-                        help="back the emulated Kobuki and Dynamixel firmware with the physics")
+                        help="back emulated Kobuki and Dynamixel firmware with the physics, for "
+                             "`ease drive --config configs/twin_devices.toml`")
+    parser.add_argument("--kobuki-link", type=Path, default=Path("/tmp/ease-twin/kobuki"),
+                        help="device path of the emulated Kobuki in --devices mode")
+    parser.add_argument("--dynamixel-link", type=Path, default=Path("/tmp/ease-twin/ttyDXL"),
+                        help="device path of the emulated Dynamixel bus in --devices mode")
 
 
 def run(args: argparse.Namespace, bus: BusOptions) -> int:
     from sim_twin.node import TwinConfig, TwinNode
     from sim_twin.world import WorldConfig
 
-    if args.devices:
-        raise UsageError("--devices (the twin behind the emulated firmware) is not available yet; "
-                         "run `ease drive --config configs/emulated.toml` for the drivers against "
-                         "emulated firmware, or `ease twin` for the twin on the bus")
+    if args.devices and args.lockstep:
+        raise UsageError("--lockstep cannot go with --devices: the drivers run in real time")
     if args.scenario not in scenarios.SCENARIOS:
         known = ", ".join(sorted(scenarios.SCENARIOS))
         raise UsageError(f"unknown scenario {args.scenario!r}; known: {known}")
     width, height = args.size
     config = TwinConfig(world=WorldConfig(scenario=args.scenario, seed=args.seed, width=width, height=height,
                                           clutter_scale=args.clutter_scale, distractors=args.distractors),
-                        fps=args.fps, lockstep=args.lockstep)
+                        fps=args.fps, lockstep=args.lockstep,
+                        kobuki_link=args.kobuki_link if args.devices else None,
+                        dynamixel_link=args.dynamixel_link if args.devices else None)
     stop = threading.Event()
     with Node("twin", robot=bus.robot, profile=bus.session_profile()) as node:
         twin = TwinNode(node, config)
-        print(f"ease twin: {args.scenario} (seed {args.seed}) at {width}x{height}, "
-              f"{'lock-step' if args.lockstep else 'real time'}; Ctrl-C stops", flush=True)
+        mode = "lock-step" if args.lockstep else "real time"
+        if args.devices:
+            mode += f", devices on {args.kobuki_link} and {args.dynamixel_link}"
+        print(f"ease twin: {args.scenario} (seed {args.seed}) at {width}x{height}, {mode}; Ctrl-C stops",
+              flush=True)
         try:
             twin.run(stop, args.duration)
         except KeyboardInterrupt:

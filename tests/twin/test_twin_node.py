@@ -13,6 +13,7 @@ from firmware_bridge.bus.messages import (
     JointCommand,
     JointStates,
     Odometry,
+    PanTiltCommand,
     RawImage,
     VelocityCommand,
 )
@@ -98,8 +99,41 @@ def test_lockstep_advances_only_when_commanded(spawn, profile) -> None:
         assert all(abs(step - 1000 / 30) < 5 for step in steps_ms), steps_ms
 
 
-def test_unknown_scenario_and_devices_mode_are_explained(spawn) -> None:
+def test_bad_twin_options_are_explained(spawn) -> None:
     bad = spawn("twin", "--scenario", "moon", ease=True)
     assert bad.process.wait(60) == 2 and "unknown scenario 'moon'" in bad.stderr_text()
-    devices = spawn("twin", "--devices", ease=True)
-    assert devices.process.wait(60) == 2 and "not available yet" in devices.stderr_text()
+    both = spawn("twin", "--devices", "--lockstep", ease=True)
+    assert both.process.wait(60) == 2 and "cannot go with --devices" in both.stderr_text()
+
+
+def test_device_mode_lets_the_real_drivers_move_the_simulated_robot(spawn, start_driver, profile,
+                                                                     tmp_path) -> None:
+    kobuki, dynamixel = tmp_path / "dev" / "kobuki", tmp_path / "dev" / "ttyDXL"
+    twin = spawn("twin", "--devices", "--kobuki-link", str(kobuki), "--dynamixel-link", str(dynamixel),
+                 "--duration", "120", ease=True)
+    with Node("operator", profile=profile) as node:
+        truth = node.subscribe(Topic.SIM_GROUND_TRUTH, newest_only=True)
+        assert truth.recv(timeout=60) is not None, twin.stderr_text()
+        config = tmp_path / "drive.toml"
+        config.write_text(f'[base]\nport = "{kobuki}"\n[arm]\nport = "{dynamixel}"\n'
+                          'latency_timer_ms = 16.0\n')  # as configs/twin_devices.toml
+        start_driver("base", config)
+        start_driver("arm", config)
+        odometry = node.subscribe(Topic.BASE_ODOMETRY, newest_only=True)
+        joints = node.subscribe(Topic.ARM_JOINT_STATES, newest_only=True)
+        assert odometry.recv(timeout=60) is not None and joints.recv(timeout=60) is not None
+        commands = node.publisher(Topic.BASE_CMD_VEL)
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline:
+            commands.publish(VelocityCommand(linear_x=0.2, angular_z=0.0))
+            time.sleep(0.05)
+        robot = truth.recv(timeout=2).message.robot
+        assert robot.x > 0.2 and abs(robot.y) < 0.05  # the simulated robot drove forward
+        assert odometry.recv(timeout=2).message.x == pytest.approx(robot.x, abs=0.1)
+        node.publisher(Topic.PAN_TILT_COMMAND).publish(PanTiltCommand(pan=0.5, tilt=0.0))
+
+        def pan() -> float:
+            item = joints.recv(timeout=2)
+            return dict(zip(item.message.names, item.message.positions, strict=True))["pan"]
+
+        assert wait_for(lambda: abs(pan() - 0.5) < 0.05, 15)  # the simulated head turned

@@ -17,24 +17,21 @@ from __future__ import annotations
 import argparse
 import importlib.metadata
 import json
-import os
-import platform
 import struct
 import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import zenoh
+from common import finish
 
 from firmware_bridge.bus.messages import RawImage
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.profiles import SessionProfile, free_port
 from firmware_bridge.bus.topics import Topic, spec
 
-RESULTS = Path(__file__).parent / "results" / "bus.json"
 SIZE = (224, 224, 3)
 FPS = 30.0
 TARGET_RATIO = 1.2
@@ -143,16 +140,9 @@ def main() -> None:
             "met": ratio <= TARGET_RATIO,
         },
         "details": summary,
-        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                    "eclipse-zenoh": importlib.metadata.version("eclipse-zenoh")},
-        "date": time.strftime("%Y-%m-%d"),
-        "command": " ".join(["python benchmarks/bench_bus.py", *sys.argv[1:]]),
     }
-    print(json.dumps(record, indent=2))
-    if not args.quick:
-        results = RESULTS if args.baseline == "callback" else RESULTS.with_name("bus_ring.json")
-        results.parent.mkdir(exist_ok=True)
-        results.write_text(json.dumps(record, indent=2) + "\n")
+    finish("bus" if args.baseline == "callback" else "bus_ring", record, quick=args.quick,
+           **{"eclipse-zenoh": importlib.metadata.version("eclipse-zenoh")})
 
 
 if __name__ == "__main__":

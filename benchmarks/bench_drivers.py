@@ -12,15 +12,14 @@ Writes benchmarks/results/drivers.json (not with --quick).
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from common import finish
 
 from firmware_bridge.bus.messages import LinkState, VelocityCommand
 from firmware_bridge.bus.node import Node
@@ -29,7 +28,6 @@ from firmware_bridge.bus.topics import Topic
 from sim_twin.firmware.virtual_dynamixel import LOCOBOT_WX250S_SERVOS, VirtualDynamixelBus
 from sim_twin.firmware.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
 
-RESULTS = Path(__file__).parent / "results" / "drivers.json"
 WATCHDOG_S = 0.5
 JOINT_RATE_HZ = 100.0
 
@@ -107,13 +105,8 @@ def main() -> None:
         "joint_state_rate": {
             "value": rate, "baseline": JOINT_RATE_HZ, "ratio": rate / JOINT_RATE_HZ,
             "unit": "joint-state messages per second", "target": 0.95, "met": rate / JOINT_RATE_HZ >= 0.95},
-        "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
-        "date": time.strftime("%Y-%m-%d"),
-        "command": " ".join(["python benchmarks/bench_drivers.py", *sys.argv[1:]]),
     }
-    print(json.dumps(record, indent=2))
-    if not args.quick:
-        RESULTS.write_text(json.dumps(record, indent=2) + "\n")
+    finish("drivers", record, quick=args.quick)
 
 
 if __name__ == "__main__":

@@ -10,19 +10,15 @@ Writes benchmarks/results/protocols.json (not with --quick).
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
-import sys
 import time
 from collections.abc import Callable
-from pathlib import Path
+
+from common import finish
 
 from firmware_bridge.protocols import dynamixel as d
 from firmware_bridge.protocols import kobuki as k
 from firmware_bridge.protocols.kobuki.framing import frame, sub_payload
 
-RESULTS = Path(__file__).parent / "results" / "protocols.json"
 CHUNK = 64
 #: A parser that keeps up with 10x its link leaves the CPU to everything else.
 TARGET_RATIO = 10.0
@@ -77,12 +73,7 @@ def main() -> None:
         record[name] = {"value": rate, "baseline": link_rate, "ratio": ratio,
                         "unit": "bytes/s parsed (baseline: the link's byte rate)",
                         "target": TARGET_RATIO, "met": ratio >= TARGET_RATIO}
-    record["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version()}
-    record["date"] = time.strftime("%Y-%m-%d")
-    record["command"] = " ".join(["python benchmarks/bench_protocols.py", *sys.argv[1:]])
-    print(json.dumps(record, indent=2))
-    if not args.quick:
-        RESULTS.write_text(json.dumps(record, indent=2) + "\n")
+    finish("protocols", record, quick=args.quick)
 
 
 if __name__ == "__main__":

@@ -9,16 +9,13 @@ Writes benchmarks/results/twin.json (not with --quick).
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
-import sys
 import time
-from pathlib import Path
+
+from common import finish
 
 from sim_twin.world import TwinWorld, WorldConfig
 
-RESULTS = Path(__file__).parent / "results" / "twin.json"
 CAMERA_FPS = 30.0
 
 
@@ -50,12 +47,7 @@ def main() -> None:
             "value": fps, "baseline": CAMERA_FPS, "ratio": fps / CAMERA_FPS,
             "unit": "simulated frames per second (physics + render + ground truth), one core",
             "target": 1.0, "met": fps >= CAMERA_FPS}
-    record["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version()}
-    record["date"] = time.strftime("%Y-%m-%d")
-    record["command"] = " ".join(["python benchmarks/bench_twin.py", *sys.argv[1:]])
-    print(json.dumps(record, indent=2))
-    if not args.quick:
-        RESULTS.write_text(json.dumps(record, indent=2) + "\n")
+    finish("twin", record, quick=args.quick)
 
 
 if __name__ == "__main__":

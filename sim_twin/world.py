@@ -91,6 +91,7 @@ class TwinWorld:
         self.time = 0.0
         self._pending = 0.0  # simulated time asked for but not yet stepped (under one physics step)
         self._occupied: list[tuple[float, float, float]] = []  # (x, y, radius) kept clear
+        self.clutter_left_out = 0
         self._build_room()
         self.robot = LoCoBotModel(self.client, (0.0, 0.0), 0.0)
         self._occupied.append((0.0, 0.0, 0.6))
@@ -147,7 +148,7 @@ class TwinWorld:
                                               textureUniqueId=wall_texture)
 
     def _free_spot(self, radius: float) -> tuple[float, float]:
-        for _ in range(200):
+        for _ in range(400):
             x = self.rng.uniform(self.bounds[0], self.bounds[1])
             y = self.rng.uniform(self.bounds[2], self.bounds[3])
             if all(math.hypot(x - ox, y - oy) > radius + orad for ox, oy, orad in self._occupied):
@@ -170,7 +171,11 @@ class TwinWorld:
                     continue
                 half = {"box": (0.25, 0.25, 0.25), "table": (0.6, 0.4, 0.38), "shelf": (0.2, 0.7, 0.9),
                         "desk": (0.7, 0.35, 0.37), "steps": (0.6, 0.5, 0.08)}[item.kind]
-                x, y = self._free_spot(math.hypot(half[0], half[1]) + 0.2)
+                try:
+                    x, y = self._free_spot(math.hypot(half[0], half[1]) + 0.2)
+                except RuntimeError:  # a crowded room: leave this piece out rather than fail
+                    self.clutter_left_out += 1
+                    continue
                 yaw = self.rng.uniform(-math.pi, math.pi)
                 if item.kind == "steps":  # three steps, each higher
                     for k in range(3):

@@ -8,6 +8,7 @@ import uuid
 from pathlib import Path
 
 import pytest
+from waiting import publish_for
 
 from drivers.locobot.base_canopen import DifferentialDrive
 from firmware_bridge.bus.messages import LinkState, VelocityCommand
@@ -37,10 +38,7 @@ def test_canopen_base_drives_and_stops_on_silence(tmp_path: Path, start_driver, 
         first = status.recv(timeout=30)
         assert first is not None and first.message.link is LinkState.ALIVE, driver.stderr_text()
         commands = node.publisher(Topic.BASE_CMD_VEL)
-        deadline = time.monotonic() + 2.5
-        while time.monotonic() < deadline:
-            commands.publish(VelocityCommand(linear_x=0.2, angular_z=0.0))
-            time.sleep(0.05)
+        publish_for(commands, VelocityCommand(linear_x=0.2, angular_z=0.0), 2.5)
         moving = odometry.recv(timeout=2).message
         assert moving.linear_x == pytest.approx(0.2, abs=0.03) and moving.x > 0.2
         assert abs(moving.y) < 0.01 and abs(moving.theta) < 0.02  # both wheels alike: straight

@@ -6,10 +6,10 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+from waiting import publish_for
 
 from firmware_bridge.bus.messages import VelocityCommand
 from firmware_bridge.bus.node import Node
@@ -54,10 +54,7 @@ def test_ease_drive_runs_the_emulated_robot_and_stops_it_safely(tmp_path: Path, 
                                                    "emulated_robot"} <= alive, 10)
             commands = node.publisher(Topic.BASE_CMD_VEL)
             odometry = subscriptions[Topic.BASE_ODOMETRY]
-            deadline = time.monotonic() + 2.0
-            while time.monotonic() < deadline:
-                commands.publish(VelocityCommand(linear_x=0.2, angular_z=0.0))
-                time.sleep(0.05)
+            publish_for(commands, VelocityCommand(linear_x=0.2, angular_z=0.0), 2.0)
             assert odometry.recv(timeout=2).message.x > 0.05
             drive.send_signal(signal.SIGINT)
             assert drive.wait(60) == 0

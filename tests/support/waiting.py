@@ -14,3 +14,11 @@ def wait_for(predicate: Callable[[], bool], timeout: float = 3.0, poll: float = 
             return True
         time.sleep(poll)
     return False
+
+
+def publish_for(publisher, message, seconds: float, period: float = 0.05) -> None:  # type: ignore[no-untyped-def]
+    """Publish `message` every `period` s for `seconds`, as an agent keeps a command alive."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        publisher.publish(message)
+        time.sleep(period)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from waiting import wait_for
+from waiting import publish_for, wait_for
 
 from firmware_bridge.bus.messages import (
     BaseSensors,
@@ -56,10 +56,7 @@ def test_the_twin_obeys_velocity_and_joint_commands_with_the_drivers_rules(spawn
         status = node.subscribe(Topic.ARM_STATUS, newest_only=True)
         assert odometry.recv(timeout=60) is not None
         commands = node.publisher(Topic.BASE_CMD_VEL)
-        deadline = time.monotonic() + 2.0
-        while time.monotonic() < deadline:
-            commands.publish(VelocityCommand(linear_x=0.2, angular_z=0.0))
-            time.sleep(0.05)
+        publish_for(commands, VelocityCommand(linear_x=0.2, angular_z=0.0), 2.0)
         moving = odometry.recv(timeout=2).message
         assert moving.x > 0.15 and moving.linear_x > 0.1
         time.sleep(1.2)  # silence: the watchdog stops the twin's base as it would the robot's
@@ -123,10 +120,7 @@ def test_device_mode_lets_the_real_drivers_move_the_simulated_robot(spawn, start
         joints = node.subscribe(Topic.ARM_JOINT_STATES, newest_only=True)
         assert odometry.recv(timeout=60) is not None and joints.recv(timeout=60) is not None
         commands = node.publisher(Topic.BASE_CMD_VEL)
-        deadline = time.monotonic() + 3.0
-        while time.monotonic() < deadline:
-            commands.publish(VelocityCommand(linear_x=0.2, angular_z=0.0))
-            time.sleep(0.05)
+        publish_for(commands, VelocityCommand(linear_x=0.2, angular_z=0.0), 3.0)
         robot = truth.recv(timeout=2).message.robot
         assert robot.x > 0.2 and abs(robot.y) < 0.05  # the simulated robot drove forward
         assert odometry.recv(timeout=2).message.x == pytest.approx(robot.x, abs=0.1)

@@ -154,3 +154,13 @@ def test_an_episode_ends_when_the_target_is_lost() -> None:
         steps += 1
     env.close()
     assert terminated and steps < 400
+
+
+@pytest.mark.parametrize("name", ["city", "office"])
+def test_crowded_scenarios_build_for_any_seed(name: str) -> None:
+    left_out = []
+    for seed in range(25):
+        twin = TwinWorld(WorldConfig(scenario=name, seed=seed, width=32, height=32))
+        left_out.append(twin.clutter_left_out)
+        twin.close()
+    assert max(left_out) <= 1  # at worst one piece does not fit, and the world still builds

@@ -1,0 +1,1 @@
+"""EASE perception: encoder, LSTM-Event predictor, error map, event boundaries, keyframes."""

@@ -1,0 +1,117 @@
+"""The frozen encoder: EfficientNet-B0 `features[:8]` (320 x 7 x 7 for a 224 x 224 frame).
+
+Weights: "imagenet" (torchvision's own, where the machine can download them), a file with a
+torchvision state dict (the whole model's, or just `features`'), or "random" with a fixed seed.
+Random weights give badly scaled features, so `recalibrate_batchnorm` re-estimates the batch-norm
+statistics on frames from the twin; nothing can be downloaded on these machines, but the
+file path is the same code path that real weights take.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+import torchvision
+
+log = logging.getLogger(__name__)
+IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
+IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
+FEATURE_SHAPE = (320, 7, 7)
+
+
+class EncoderWeightsError(RuntimeError):
+    """Weights that cannot be had or do not fit; the message says what to use instead."""
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    weights: str = "random"  # "imagenet", "random" or a path to a state dict
+    seed: int = 0
+    input_size: int = 224
+    #: torch threads for the forward pass (None: leave torch's default).
+    threads: int | None = None
+
+
+def _backbone(config: EncoderConfig) -> torch.nn.Module:
+    if config.weights == "random":
+        torch.manual_seed(config.seed)
+        return torchvision.models.efficientnet_b0(weights=None)
+    if config.weights == "imagenet":
+        try:
+            weights = torchvision.models.EfficientNet_B0_Weights.IMAGENET1K_V1
+            return torchvision.models.efficientnet_b0(weights=weights)
+        except Exception as exc:  # no network here: say what works instead
+            raise EncoderWeightsError(
+                f"cannot load torchvision's ImageNet weights ({type(exc).__name__}: {exc}); on a machine "
+                "without network access, give a state-dict file path or 'random'") from None
+    path = Path(config.weights)
+    if not path.is_file():
+        raise EncoderWeightsError(f"encoder weights {path} do not exist; use a state-dict file, "
+                                  "'imagenet' or 'random'")
+    model = torchvision.models.efficientnet_b0(weights=None)
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    if any(key.startswith("features.") for key in state):
+        state = {k: v for k, v in state.items() if k.startswith("features.")}
+        missing, unexpected = model.load_state_dict(state, strict=False)
+        missing = [k for k in missing if k.startswith("features.")]
+    else:  # a state dict of `features` alone
+        missing, unexpected = model.features.load_state_dict(state, strict=False)
+    if missing or unexpected:
+        example = (missing or unexpected)[:2]
+        raise EncoderWeightsError(f"{path} does not fit EfficientNet-B0: {len(missing)} missing and "
+                                  f"{len(unexpected)} unexpected tensors (e.g. {example})")
+    return model
+
+
+class FeatureEncoder:
+    def __init__(self, config: EncoderConfig | None = None) -> None:
+        self.config = config or EncoderConfig()
+        if self.config.threads is not None:
+            torch.set_num_threads(self.config.threads)
+        self.net = _backbone(self.config).features[:8]
+        self.net.eval().requires_grad_(False)
+        self.net = self.net.to(memory_format=torch.channels_last)
+
+    def preprocess(self, images: np.ndarray | Iterable[np.ndarray]) -> torch.Tensor:
+        """RGB uint8 frame(s) to a normalised N x 3 x S x S tensor (OpenCV resize)."""
+        frames = [images] if isinstance(images, np.ndarray) and images.ndim == 3 else list(images)
+        size = self.config.input_size
+        batch = np.stack([
+            cv2.resize(frame, (size, size), interpolation=cv2.INTER_AREA) if frame.shape[:2] != (size, size)
+            else frame for frame in frames])
+        normalised = (batch.astype(np.float32) / 255.0 - IMAGENET_MEAN) / IMAGENET_STD
+        tensor = torch.from_numpy(normalised).permute(0, 3, 1, 2)
+        return tensor.contiguous(memory_format=torch.channels_last)
+
+    @torch.inference_mode()
+    def encode(self, images: np.ndarray | Iterable[np.ndarray]) -> torch.Tensor:
+        """Features N x 320 x 7 x 7 (for 224 x 224 input)."""
+        return self.net(self.preprocess(images))
+
+    def recalibrate_batchnorm(self, frames: Iterable[np.ndarray], batch_size: int = 16) -> int:
+        """Re-estimate every batch-norm layer's running statistics on `frames` (a cumulative
+        average over all of them); returns how many frames were used."""
+        norms = [m for m in self.net.modules() if isinstance(m, torch.nn.BatchNorm2d)]
+        for norm in norms:
+            norm.reset_running_stats()
+            norm.momentum = None  # cumulative moving average
+        self.net.train()
+        used, batch = 0, []
+        with torch.no_grad():
+            for frame in frames:
+                batch.append(frame)
+                if len(batch) == batch_size:
+                    self.net(self.preprocess(batch))
+                    used, batch = used + len(batch), []
+            if len(batch) > 1:  # batch norm needs two samples to estimate a variance
+                self.net(self.preprocess(batch))
+                used += len(batch)
+        self.net.eval()
+        log.info("recalibrated %d batch-norm layers on %d frames", len(norms), used)
+        return used

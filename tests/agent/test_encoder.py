@@ -1,0 +1,67 @@
+"""The frozen EfficientNet-B0 encoder: shapes, frozen weights, weights from a file, BN recalibration."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import torchvision
+
+from ease_agent.perception.encoder import (
+    FEATURE_SHAPE,
+    EncoderConfig,
+    EncoderWeightsError,
+    FeatureEncoder,
+)
+
+
+@pytest.fixture(scope="module")
+def encoder() -> FeatureEncoder:
+    return FeatureEncoder(EncoderConfig(seed=3))
+
+
+def test_features_are_320_by_7_by_7_and_the_encoder_is_frozen(encoder, twin_frames) -> None:
+    features = encoder.encode(twin_frames[:2])
+    assert features.shape == (2, *FEATURE_SHAPE) and features.dtype == torch.float32
+    big = np.zeros((480, 640, 3), np.uint8)  # any size is resized to the input size first
+    assert encoder.encode(big).shape == (1, *FEATURE_SHAPE)
+    assert not any(p.requires_grad for p in encoder.net.parameters()) and not encoder.net.training
+
+
+def test_weights_load_from_a_state_dict_file(tmp_path: Path, twin_frames) -> None:
+    torch.manual_seed(42)
+    reference = torchvision.models.efficientnet_b0(weights=None)
+    for name, state in (("model.pt", reference.state_dict()),
+                        ("features.pt", reference.features.state_dict())):
+        torch.save(state, tmp_path / name)
+        loaded = FeatureEncoder(EncoderConfig(weights=str(tmp_path / name)))
+        with torch.inference_mode():
+            expected = reference.features[:8].eval()(loaded.preprocess(twin_frames[0]))
+        assert relative_difference(loaded.encode(twin_frames[0]), expected) < 1e-4
+    other = FeatureEncoder(EncoderConfig(seed=1)).encode(twin_frames[0])
+    assert relative_difference(other, expected) > 0.1  # other weights, other features
+
+
+def relative_difference(a: torch.Tensor, b: torch.Tensor) -> float:
+    """Largest difference relative to b's scale (random weights give tiny features)."""
+    return float((a - b).abs().max() / b.abs().max())
+
+
+def test_weights_that_do_not_fit_or_do_not_exist_are_explained(tmp_path: Path) -> None:
+    torch.save({"conv.weight": torch.zeros(3)}, tmp_path / "other.pt")
+    with pytest.raises(EncoderWeightsError, match="does not fit EfficientNet-B0"):
+        FeatureEncoder(EncoderConfig(weights=str(tmp_path / "other.pt")))
+    with pytest.raises(EncoderWeightsError, match="do not exist"):
+        FeatureEncoder(EncoderConfig(weights=str(tmp_path / "missing.pt")))
+
+
+def test_batchnorm_recalibration_makes_random_features_well_scaled(twin_frames) -> None:
+    encoder = FeatureEncoder(EncoderConfig(seed=0))
+    before = encoder.encode(twin_frames[40:48])
+    assert float(before.std()) < 1e-6  # random weights with default statistics: collapsed
+    assert encoder.recalibrate_batchnorm(twin_frames[:40]) == 40
+    after = encoder.encode(twin_frames[40:48])
+    assert 0.1 < float(after.std()) < 10 and torch.isfinite(after).all()
+    assert not encoder.net.training

@@ -1,0 +1,63 @@
+"""`Perception`: what the runtime calls once per frame. Image in; L_E, alpha, u_t, a boundary
+if one was confirmed, and the closed segment's keyframe if one closed, out. Works on frames
+from the bus or from a recorded video alike."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from ease_agent.perception.boundaries import Boundary, BoundaryDetector, DetectorConfig
+from ease_agent.perception.encoder import EncoderConfig, FeatureEncoder
+from ease_agent.perception.error_map import DEFAULT_TAU, Attention, attention
+from ease_agent.perception.predictor import EventPredictor, PredictorConfig
+from ease_agent.perception.summary import KeyframeSummary, Summariser
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    encoder: EncoderConfig = field(default_factory=EncoderConfig)
+    predictor: PredictorConfig = field(default_factory=PredictorConfig)
+    detector: DetectorConfig = field(default_factory=DetectorConfig)
+    tau: float = DEFAULT_TAU
+    learn: bool = True
+
+
+@dataclass(frozen=True)
+class PerceptionResult:
+    frame: int
+    features: torch.Tensor  # 320 x 7 x 7, for the policy
+    error: float | None  # L_E; None on the first frame
+    attention: Attention | None
+    boundary: Boundary | None
+    keyframe: KeyframeSummary | None
+
+
+class Perception:
+    def __init__(self, config: PerceptionConfig | None = None) -> None:
+        self.config = config or PerceptionConfig()
+        self.encoder = FeatureEncoder(self.config.encoder)
+        self.predictor = EventPredictor(self.config.predictor)
+        self.detector = BoundaryDetector(self.config.detector)
+        self.summariser = Summariser()
+        self.frame = -1
+
+    def calibrate(self, frames: Iterable[np.ndarray]) -> int:
+        """For random encoder weights: re-estimate batch-norm statistics on frames like these."""
+        return self.encoder.recalibrate_batchnorm(frames)
+
+    def step(self, image: np.ndarray, stamp_ns: int = 0) -> PerceptionResult:
+        self.frame += 1
+        features = self.encoder.encode(image)[0]
+        scored = self.predictor.step(features, learn=self.config.learn)
+        if scored is None:
+            return PerceptionResult(self.frame, features, None, None, None, None)
+        height, width = image.shape[:2]
+        focus = attention(scored.cell_error, width, height, self.config.tau)
+        boundary = self.detector.update(scored.total_error)
+        keyframe = self.summariser.close_segment(boundary.frame) if boundary else None
+        self.summariser.observe(self.frame, stamp_ns, scored.total_error, image)
+        return PerceptionResult(self.frame, features, scored.total_error, focus, boundary, keyframe)

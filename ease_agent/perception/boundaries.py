@@ -51,6 +51,8 @@ class BoundaryDetector:
         self._mean: float | None = None
         self._last_boundary = 0
         self.frame = -1
+        #: The detector's curve at the latest frame (H_t for the default), for logging.
+        self.last_signal: float | None = None
 
     def signal(self, error: float) -> float:
         """The detector's curve for this frame (H_t for the default)."""
@@ -65,6 +67,7 @@ class BoundaryDetector:
         if self.config.kind == "mean_ratio":
             return self._mean_ratio(error)
         value = self.signal(error)
+        self.last_signal = value
         self._signal.append((self.frame, value))
         if self.config.kind == "entropy" and len(self._errors) < self.config.window:
             return None  # the window is not full yet: H_t is not comparable

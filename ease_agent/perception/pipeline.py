@@ -31,6 +31,7 @@ class PerceptionResult:
     frame: int
     features: torch.Tensor  # 320 x 7 x 7, for the policy
     error: float | None  # L_E; None on the first frame
+    cell_error: torch.Tensor | None  # 7 x 7 squared error per grid cell
     attention: Attention | None
     boundary: Boundary | None
     keyframe: KeyframeSummary | None
@@ -54,10 +55,11 @@ class Perception:
         features = self.encoder.encode(image)[0]
         scored = self.predictor.step(features, learn=self.config.learn)
         if scored is None:
-            return PerceptionResult(self.frame, features, None, None, None, None)
+            return PerceptionResult(self.frame, features, None, None, None, None, None)
         height, width = image.shape[:2]
         focus = attention(scored.cell_error, width, height, self.config.tau)
         boundary = self.detector.update(scored.total_error)
         keyframe = self.summariser.close_segment(boundary.frame) if boundary else None
         self.summariser.observe(self.frame, stamp_ns, scored.total_error, image)
-        return PerceptionResult(self.frame, features, scored.total_error, focus, boundary, keyframe)
+        return PerceptionResult(self.frame, features, scored.total_error, scored.cell_error, focus, boundary,
+                                keyframe)

@@ -1,0 +1,75 @@
+"""Perception step against the bare encoder: per-frame latency (median, p99) of the whole
+`Perception.step` (encode, predict, learn, attention, boundary, summary) and of the encoder's
+forward pass alone, on the same twin frames with the same torch threads, at 224 x 224, on one
+and on two threads. Target: the step within 1.3x the bare encoder.
+
+    .venv/bin/python benchmarks/bench_perception.py [--quick]
+
+Writes benchmarks/results/perception.json (not with --quick).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+from common import finish
+
+from ease_agent.perception.pipeline import Perception
+from sim_twin.world import TwinWorld, WorldConfig
+
+TARGET_RATIO = 1.3
+
+
+def twin_frames(count: int) -> list[np.ndarray]:
+    world = TwinWorld(WorldConfig(scenario="urban", seed=0))
+    frames = []
+    for _ in range(count):
+        world.step(1 / 30)
+        frames.append(world.render())
+    world.close()
+    return frames
+
+
+def latencies_ms(function, frames: list[np.ndarray]) -> list[float]:  # type: ignore[no-untyped-def]
+    out = []
+    for frame in frames:
+        started = time.perf_counter()
+        function(frame)
+        out.append((time.perf_counter() - started) * 1e3)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    frames = twin_frames(40 if args.quick else 150)
+    record: dict[str, object] = {}
+    for threads in (1, 2):
+        torch.set_num_threads(threads)
+        perception = Perception()
+        perception.calibrate(frames[:32])
+        for frame in frames[:5]:  # warm up both paths
+            perception.step(frame)
+            perception.encoder.encode(frame)
+        # Interleave the two in rounds so machine load falls on both alike.
+        step_ms, encoder_ms = [], []
+        for start in range(0, len(frames), 10):
+            chunk = frames[start:start + 10]
+            step_ms += latencies_ms(perception.step, chunk)
+            encoder_ms += latencies_ms(perception.encoder.encode, chunk)
+        step_p50, encoder_p50 = float(np.median(step_ms)), float(np.median(encoder_ms))
+        record[f"perception_step_{threads}_thread{'s' if threads > 1 else ''}"] = {
+            "value": step_p50, "baseline": encoder_p50, "ratio": step_p50 / encoder_p50,
+            "unit": "ms per frame, median (baseline: the bare encoder forward pass)",
+            "target": TARGET_RATIO, "met": step_p50 / encoder_p50 <= TARGET_RATIO,
+            "p99": float(np.percentile(step_ms, 99)), "baseline_p99": float(np.percentile(encoder_ms, 99)),
+            "frames": len(step_ms)}
+    finish("perception", record, quick=args.quick, torch=torch.__version__)
+
+
+if __name__ == "__main__":
+    main()

@@ -7,10 +7,12 @@ from dataclasses import dataclass
 
 import torch
 
-#: Default temperature. The per-cell errors are normalised by their mean first, so tau is a
-#: scale-free contrast: at 1.0, a cell with twice the mean error gets e times the weight of an
-#: average cell. (Measured in the twin: see docs/perception.md.)
-DEFAULT_TAU = 1.0
+#: Default temperature. The per-cell errors are divided by their mean first, so tau is a
+#: scale-free contrast. Chosen by `benchmarks/measure_tau.py` in the twin: at 0.25, 73 % of the
+#: attention falls on a moving person who covers 28 % of the grid, while alpha still spreads over
+#: about 8 cells (entropy 2.1 of 3.9); at 1.0 it is nearly uniform (44 %, 3.7), at 0.1 nearly
+#: one-hot (83 %, 0.9). See docs/perception.md.
+DEFAULT_TAU = 0.25
 
 
 @dataclass(frozen=True)

@@ -97,3 +97,12 @@ def test_keyframes_are_the_lowest_error_frame_of_their_segment(run: Run) -> None
         # between the boundary and its confirmation, which were candidates too).
         assert keyframe.error <= float(segment.min()) * (1 + 1e-9)
         assert keyframe.error == pytest.approx(float(run.errors[keyframe.frame]))
+
+
+def test_boundaries_come_near_the_scripted_action_changes(run: Run) -> None:
+    detector = BoundaryDetector(DetectorConfig())
+    found = [b.frame + 1 for e in run.errors[1:] if (b := detector.update(float(e))) is not None]
+    truth = [round(t * FPS) for t in Script(SCRIPT).boundaries()]  # 3 s, 6 s, 9 s
+    tolerance = FPS  # one second, the relaxed end of the paper's range
+    hits = sum(any(abs(f - t) <= tolerance for f in found) for t in truth)
+    assert hits >= 2, (found, truth)

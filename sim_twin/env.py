@@ -14,7 +14,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from firmware_bridge.protocols.kobuki.kinematics import WHEELBASE_M
+from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
 from sim_twin.primitives import PRIMITIVES
 from sim_twin.world import TwinWorld, WorldConfig
 
@@ -61,8 +61,7 @@ class EaseTrackEnv(gym.Env):
     def step(self, action: int):  # type: ignore[override]
         assert self.world is not None, "call reset() first"
         primitive = PRIMITIVES[int(action)]
-        half = primitive.angular * WHEELBASE_M / 2.0
-        self.world.robot.set_wheel_speeds(primitive.linear - half, primitive.linear + half)
+        self.world.robot.set_wheel_speeds(*velocity_to_wheels(primitive.linear, primitive.angular))
         self.world.step(FRAME_S)
         self._frame = self.world.render()
         info = self._info()

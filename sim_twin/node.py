@@ -20,6 +20,7 @@ from pathlib import Path
 
 from drivers.locobot.base_canopen import DifferentialDrive
 from drivers.locobot.base_intake import BaseCommandIntake
+from drivers.locobot.base_kobuki import contact_sides
 from drivers.locobot.rate import RateMeter
 from drivers.locobot.robots import LOCOBOT_WX250S, JointCommandError, check_joint_command
 from drivers.locobot.safety import BaseLimits, BaseSafety
@@ -32,7 +33,6 @@ from firmware_bridge.bus.messages import (
     GroundTruth,
     Header,
     JointStates,
-    LeftCentreRight,
     LinkState,
     Odometry,
     Pose2D,
@@ -40,7 +40,7 @@ from firmware_bridge.bus.messages import (
 )
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
-from firmware_bridge.protocols.kobuki.kinematics import WHEEL_RADIUS_M, WHEELBASE_M
+from firmware_bridge.protocols.kobuki.kinematics import WHEEL_RADIUS_M, WHEELBASE_M, velocity_to_wheels
 from sim_twin.devices import TwinDevices
 from sim_twin.world import TwinWorld, WorldConfig
 
@@ -148,8 +148,7 @@ class TwinNode:
         self.safety.on_sensors(bumper=bool(self.world.bumper()), cliff=bool(self.world.cliff()),
                                wheel_drop=False, now=sim)
         out = self.safety.output(sim, TICK_S)
-        half = out.angular * WHEELBASE_M / 2.0
-        self.world.robot.set_wheel_speeds(out.linear - half, out.linear + half)
+        self.world.robot.set_wheel_speeds(*velocity_to_wheels(out.linear, out.angular))
 
     def _publish_frame(self) -> None:
         image = self.world.render()
@@ -173,8 +172,7 @@ class TwinNode:
         self._odometry.publish(Odometry(x=x, y=y, theta=theta, linear_x=linear, angular_z=angular))
         bumper, cliff = self.world.bumper(), self.world.cliff()
         self._sensors.publish(BaseSensors(
-            bumper=LeftCentreRight(left=bool(bumper & 4), centre=bool(bumper & 2), right=bool(bumper & 1)),
-            cliff=LeftCentreRight(left=bool(cliff & 4), centre=bool(cliff & 2), right=bool(cliff & 1)),
+            bumper=contact_sides(bumper), cliff=contact_sides(cliff),
             battery_voltage=16.2, battery_percent=91.0, charger=ChargerState.DISCHARGING))
 
     def _publish_joints(self) -> None:

@@ -24,6 +24,7 @@ from firmware_bridge.bus.topics import Topic
 from firmware_bridge.links.serial import SerialConfig, SerialLink, SerialLinkError
 from firmware_bridge.protocols import dynamixel as d
 from firmware_bridge.protocols.dynamixel.control_table import (
+    TABLES,
     Model,
     current_units_to_amperes,
     radians_to_ticks,
@@ -35,9 +36,11 @@ log = logging.getLogger(__name__)
 
 # One sync read covers Present Current/Load (126, 2), Velocity (128, 4) and Position (132, 4).
 STATE_ADDRESS, STATE_LENGTH = 126, 10
-ADDR = {"operating_mode": 11, "drive_mode": 10, "max_position": 48, "min_position": 52,
-        "torque": 64, "profile_acceleration": 108, "profile_velocity": 112, "goal_position": 116,
-        "hardware_error": 70}
+_X_SERIES = TABLES[Model.XM430_W350]  # the items used here sit at the same address on every model
+
+
+def _address(item: str) -> int:
+    return _X_SERIES[item].address
 POSITION_MODE = 3
 TIME_BASED_PROFILE = 0x04
 ARM_PROFILE_MS, ARM_ACCELERATION_MS = 2000, 300  # Interbotix defaults (time-based)
@@ -94,7 +97,7 @@ class ArmDriver:
             listed = ", ".join(f"{i} ({names[i]})" for i in missing)
             raise DeviceRefused(f"servos missing on {self.config.port}: {listed}; check power, "
                                 f"cabling and ids ({self.arm.name} needs {self.arm.all_servo_ids})")
-        self.bus.write_no_reply(d.write_packet(d.BROADCAST_ID, ADDR["torque"], b"\x00"))
+        self.bus.write_no_reply(d.write_packet(d.BROADCAST_ID, _address("torque_enable"), b"\x00"))
         for joint in self.arm.joints:
             self._configure(joint)
         self.set_torque(True)
@@ -103,17 +106,18 @@ class ArmDriver:
     def _configure(self, joint: JointSpec) -> None:
         write = self.bus.write
         drive_mode = (0x01 if joint.reverse else 0) | (TIME_BASED_PROFILE if joint.time_based_profile else 0)
-        write(joint.servo_id, ADDR["operating_mode"], bytes([POSITION_MODE]))
-        write(joint.servo_id, ADDR["drive_mode"], bytes([drive_mode]))
-        write(joint.servo_id, ADDR["max_position"], _i32(radians_to_ticks(joint.max_rad)))
-        write(joint.servo_id, ADDR["min_position"], _i32(radians_to_ticks(joint.min_rad)))
+        write(joint.servo_id, _address("operating_mode"), bytes([POSITION_MODE]))
+        write(joint.servo_id, _address("drive_mode"), bytes([drive_mode]))
+        write(joint.servo_id, _address("max_position_limit"), _i32(radians_to_ticks(joint.max_rad)))
+        write(joint.servo_id, _address("min_position_limit"), _i32(radians_to_ticks(joint.min_rad)))
         profile, acceleration = ((ARM_PROFILE_MS, ARM_ACCELERATION_MS) if joint.time_based_profile
                                  else (HEAD_PROFILE, HEAD_ACCELERATION))
-        write(joint.servo_id, ADDR["profile_velocity"], _i32(profile))
-        write(joint.servo_id, ADDR["profile_acceleration"], _i32(acceleration))
+        write(joint.servo_id, _address("profile_velocity"), _i32(profile))
+        write(joint.servo_id, _address("profile_acceleration"), _i32(acceleration))
 
     def set_torque(self, on: bool) -> None:
-        self.bus.sync_write(ADDR["torque"], 1, {i: bytes([1 if on else 0]) for i in self._master_ids})
+        value = bytes([1 if on else 0])
+        self.bus.sync_write(_address("torque_enable"), 1, {i: value for i in self._master_ids})
 
     # -- commands ---------------------------------------------------------------------------
 
@@ -130,8 +134,8 @@ class ArmDriver:
         if duration is not None:
             timed = {j.servo_id: _i32(round(duration * 1000)) for j in goals if j.time_based_profile}
             if timed:
-                self.bus.sync_write(ADDR["profile_velocity"], 4, timed)
-        self.bus.sync_write(ADDR["goal_position"], 4, {j.servo_id: _i32(t) for j, t in goals.items()})
+                self.bus.sync_write(_address("profile_velocity"), 4, timed)
+        self.bus.sync_write(_address("goal_position"), 4, {j.servo_id: _i32(t) for j, t in goals.items()})
 
     def _take_commands(self) -> None:
         while (item := self.joint_commands.recv(timeout=0)) is not None:
@@ -214,7 +218,7 @@ class ArmDriver:
         """Sleep pose, then torque off; the servos must not drop the arm where it stands."""
         try:
             sleep = {j.servo_id: _i32(radians_to_ticks(j.sleep_rad)) for j in self.arm.joints}
-            self.bus.sync_write(ADDR["goal_position"], 4, sleep)
+            self.bus.sync_write(_address("goal_position"), 4, sleep)
             deadline = time.monotonic() + SLEEP_TIMEOUT_S
             while time.monotonic() < deadline:
                 states = self.read_states()

@@ -47,12 +47,16 @@ class IncompatibleFirmwareError(DeviceRefused):
     pass
 
 
+def contact_sides(bits: int) -> LeftCentreRight:
+    """Kobuki bumper or cliff bits (0x01 right, 0x02 centre, 0x04 left) as sides."""
+    return LeftCentreRight(left=bool(bits & 0x04), centre=bool(bits & 0x02), right=bool(bits & 0x01))
+
+
 def sensors_message(basic: k.BasicSensorData, current: k.Current | None) -> BaseSensors:
     b, c, w = basic.bumper, basic.cliff, basic.wheel_drop
     charger = basic.charger_state
     return BaseSensors(
-        bumper=LeftCentreRight(left=bool(b & 0x04), centre=bool(b & 0x02), right=bool(b & 0x01)),
-        cliff=LeftCentreRight(left=bool(c & 0x04), centre=bool(c & 0x02), right=bool(c & 0x01)),
+        bumper=contact_sides(b), cliff=contact_sides(c),
         wheel_drop=LeftRight(left=bool(w & 0x02), right=bool(w & 0x01)),
         buttons=(bool(basic.buttons & 0x01), bool(basic.buttons & 0x02), bool(basic.buttons & 0x04)),
         battery_voltage=basic.battery_voltage,

@@ -51,6 +51,12 @@ def wheels_to_velocity(left: float, right: float) -> tuple[float, float]:
     return (left + right) / 2.0, (right - left) / WHEELBASE_M
 
 
+def velocity_to_wheels(linear: float, angular: float) -> tuple[float, float]:
+    """Body velocity (m/s, rad/s) to (left, right) wheel speeds in m/s; inverse of the above."""
+    half = angular * WHEELBASE_M / 2.0
+    return linear - half, linear + half
+
+
 def speed_radius_to_velocity(speed: int, radius: int) -> tuple[float, float]:
     """Inverse of `velocity_to_speed_radius` (up to its rounding)."""
     return wheels_to_velocity(*speed_radius_to_wheels(speed, radius))

@@ -97,6 +97,11 @@ def test_invalid_payloads_are_counted_and_never_delivered(profile) -> None:
                 raw.put(key, b'{"linear_x": NaN}')
                 assert commands.recv(timeout=0.1) is None  # never handed on
             raw.put(key, b"\x00" * 70_000)
+            # The raw peer's put travels over TCP while the node's own publication below is
+            # delivered in-process, so wait for the oversized one to arrive before sending it.
+            deadline = time.monotonic() + 20
+            while commands.rejected < 2 and time.monotonic() < deadline:
+                assert commands.recv(timeout=0.1) is None
             node.publisher(Topic.BASE_CMD_VEL).publish(VelocityCommand(linear_x=0.1, angular_z=0.0))
             item = commands.recv(timeout=10)
         finally:

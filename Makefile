@@ -18,10 +18,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --editable '.[dev]'
 	@touch $(STAMP)
 
-# The main job. Until `ease sim` (twin and agent) lands with its issue, this is the fullest
-# command that exists: the whole driver stack against the emulated robot for 20 seconds.
+# The main job: the twin and the agent together for 60 s, then the session's summary.
 sim: $(STAMP)
-	$(BIN)/ease drive --config configs/emulated.toml --duration 20
+	$(BIN)/ease sim
 
 # Lint, then the whole test suite. pytest's exit code 5 (nothing collected) is not a failure.
 test: $(STAMP)

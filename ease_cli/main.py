@@ -9,7 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from types import ModuleType
 
-from ease_cli.commands import drive, echo, topics, twin
+from ease_cli.commands import agent, drive, echo, sim, topics, train, twin
 from ease_cli.options import (
     BusOptions,
     UsageError,
@@ -34,14 +34,11 @@ class Subcommand:
 
 
 SUBCOMMANDS = (
-    Subcommand("sim", "run the twin and the agent together: an episode, recorded and scored",
-               arrives_with="the control and runtime issue (#7)"),
+    Subcommand("sim", "run the twin and the agent together: an episode, recorded and scored", module=sim),
     Subcommand("drive", "start the LoCoBot drivers (or the emulated robot) from a config", module=drive),
-    Subcommand("agent", "run the EASE agent against whatever publishes the topics",
-               arrives_with="the control and runtime issue (#7)"),
+    Subcommand("agent", "run the EASE agent against whatever publishes the topics", module=agent),
     Subcommand("twin", "run the pybullet digital twin alone, on the drivers' topics", module=twin),
-    Subcommand("train", "learn the policy in the twin",
-               arrives_with="the control and runtime issue (#7)"),
+    Subcommand("train", "learn the policy in the twin", module=train),
     Subcommand("eval", "score policies against the paper's metrics and baselines",
                arrives_with="the evaluation issue (#8)"),
     Subcommand("record", "record the bus to MCAP", arrives_with="the recording issue (#9)"),

@@ -13,6 +13,14 @@ from firmware_bridge.bus.profiles import PROFILES, SessionProfile, profile_by_na
 from firmware_bridge.bus.topics import DEFAULT_ROBOT, validate_robot_name
 
 
+def check_scenario(name: str) -> None:
+    """A clear error for a scenario the twin does not know."""
+    from sim_twin import scenarios
+
+    if name not in scenarios.SCENARIOS:
+        raise UsageError(f"unknown scenario {name!r}; known: {', '.join(sorted(scenarios.SCENARIOS))}")
+
+
 class UsageError(Exception):
     """A mistake the user can fix; printed without a traceback, exit status 2."""
 

@@ -14,13 +14,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ease_agent.control.primitives import PRIMITIVES, Primitive
+from ease_agent.evaluation.tracking import LOST_REWARD, LOST_STEPS, MAX_STEPS
 from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
-from sim_twin.primitives import PRIMITIVES
 from sim_twin.world import TwinWorld, WorldConfig
 
-MAX_STEPS = 500
-LOST_STEPS = 20
-LOST_REWARD = -0.99
 FRAME_S = 1.0 / 30.0
 
 
@@ -28,12 +26,14 @@ class EaseTrackEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, scenario: str = "room", width: int = 224, height: int = 224,
-                 render_mode: str | None = "rgb_array", **world_options: Any) -> None:
+                 render_mode: str | None = "rgb_array", primitives: tuple[Primitive, ...] = PRIMITIVES,
+                 max_steps: int = MAX_STEPS, **world_options: Any) -> None:
         self.scenario, self.width, self.height = scenario, width, height
+        self.primitives, self.max_steps = primitives, max_steps
         self.render_mode = render_mode
         self.world_options = world_options
         self.observation_space = gym.spaces.Box(0, 255, (height, width, 3), np.uint8)
-        self.action_space = gym.spaces.Discrete(len(PRIMITIVES))
+        self.action_space = gym.spaces.Discrete(len(primitives))
         self.world: TwinWorld | None = None
         self._frame: np.ndarray | None = None
         self._steps = self._lost = 0
@@ -60,7 +60,7 @@ class EaseTrackEnv(gym.Env):
 
     def step(self, action: int):  # type: ignore[override]
         assert self.world is not None, "call reset() first"
-        primitive = PRIMITIVES[int(action)]
+        primitive = self.primitives[int(action)]
         self.world.robot.set_wheel_speeds(*velocity_to_wheels(primitive.linear, primitive.angular))
         self.world.step(FRAME_S)
         self._frame = self.world.render()
@@ -69,7 +69,7 @@ class EaseTrackEnv(gym.Env):
         self._steps += 1
         self._lost = self._lost + 1 if reward <= LOST_REWARD else 0
         terminated = self._lost > LOST_STEPS
-        truncated = self._steps >= MAX_STEPS
+        truncated = self._steps >= self.max_steps
         return self._frame, reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:

@@ -152,7 +152,10 @@ class TwinNode:
 
     def _publish_frame(self) -> None:
         image = self.world.render()
-        header = Header(stamp_ns=self._stamp().stamp_ns, seq=self.frames)
+        # Like a camera driver, stamp the frame with the wall clock when it was captured (lock-step
+        # runs keep simulated time, which is what their consumers compare).
+        stamp_ns = self._stamp().stamp_ns if self.config.lockstep else time.time_ns()
+        header = Header(stamp_ns=stamp_ns, seq=self.frames)
         self._camera.publish(RawImage.from_array(image, header=header), keep_header=True)
         truth = self.world.truth()
         self._truth.publish(GroundTruth(

@@ -19,6 +19,7 @@ import numpy as np
 import pybullet as p
 from pybullet_utils.bullet_client import BulletClient
 
+from ease_agent.evaluation.tracking import EXPECTED_DISTANCE_M, tracking_reward
 from sim_twin import scenarios
 from sim_twin.bodies import Link, Shape, build
 from sim_twin.people import ActionSpan, Person, random_script
@@ -39,7 +40,6 @@ def _quiet_stdout() -> Iterator[None]:
         finally:
             os.dup2(saved, 1)
             os.close(saved)
-EXPECTED_DISTANCE_M = 2.5  # d* of the AD-VAT tracking reward (250 cm)
 NEAR, FAR = 0.05, 30.0
 
 
@@ -52,6 +52,13 @@ class WorldConfig:
     clutter_scale: float | None = None
     distractors: int | None = None
     random_textures: bool | None = None
+    #: Where the target starts, as a bearing from the robot's heading (rad, positive to the
+    #: left) at the expected distance; None: straight ahead, jittered sideways.
+    target_bearing: float | None = None
+    #: The target's repertoire of actions; None: all. ("stop", "wave") keeps it in one place.
+    target_actions: tuple[str, ...] | None = None
+    #: The way the target faces at the start (rad, world frame; the robot faces 0); None: random.
+    target_heading: float | None = None
 
 
 @dataclass(frozen=True)
@@ -70,9 +77,7 @@ class Truth:
 
     @property
     def tracking_reward(self) -> float:
-        """AD-VAT: max(1 - |bearing| / 45 deg - |d - d*| / d*, -1)."""
-        return max(1.0 - abs(self.bearing) / math.radians(45.0)
-                   - abs(self.distance - EXPECTED_DISTANCE_M) / EXPECTED_DISTANCE_M, -1.0)
+        return tracking_reward(self.distance, self.bearing)
 
 
 class TwinWorld:
@@ -95,8 +100,15 @@ class TwinWorld:
         self._build_room()
         self.robot = LoCoBotModel(self.client, (0.0, 0.0), 0.0)
         self._occupied.append((0.0, 0.0, 0.6))
-        self.target = self._add_person(start=(EXPECTED_DISTANCE_M, self.rng.uniform(-0.3, 0.3),
-                                              self.rng.uniform(-math.pi, math.pi)))
+        if self.config.target_bearing is None:
+            target_xy = (EXPECTED_DISTANCE_M, self.rng.uniform(-0.3, 0.3))
+        else:
+            target_xy = (EXPECTED_DISTANCE_M * math.cos(self.config.target_bearing),
+                         EXPECTED_DISTANCE_M * math.sin(self.config.target_bearing))
+        heading = self.rng.uniform(-math.pi, math.pi)
+        if self.config.target_heading is not None:
+            heading = self.config.target_heading
+        self.target = self._add_person(start=(*target_xy, heading), kinds=self.config.target_actions)
         self._occupied.append((EXPECTED_DISTANCE_M, 0.0, 1.2))
         self.distractors = [self._add_person(start=self._free_spot(0.5) + (self.rng.uniform(-3.2, 3.2),),
                                              walk_only=True)
@@ -156,9 +168,12 @@ class TwinWorld:
                 return x, y
         raise RuntimeError(f"no free spot of radius {radius} m left in scenario {self.scenario.name!r}")
 
-    def _add_person(self, start: tuple[float, float, float], walk_only: bool = False) -> Person:
-        kinds = ("walk", "walk", "turn_left", "turn_right") if walk_only else (
-            "walk", "walk", "turn_left", "turn_right", "stop", "wave", "crouch", "sit", "pick_up", "put_down")
+    def _add_person(self, start: tuple[float, float, float], walk_only: bool = False,
+                    kinds: tuple[str, ...] | None = None) -> Person:
+        if kinds is None:
+            kinds = ("walk", "walk", "turn_left", "turn_right") if walk_only else (
+                "walk", "walk", "turn_left", "turn_right", "stop", "wave", "crouch", "sit", "pick_up",
+                "put_down")
         script = random_script(self.rng, self.scenario.episode_seconds, start, self.bounds, kinds=kinds)
         return Person(self.client, script, start, self.rng)
 

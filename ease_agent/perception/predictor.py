@@ -9,10 +9,14 @@ its own optimiser; the hidden state carries on, detached.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
+
+#: One training example: (input features, the LSTM state before it, the features that followed).
+Example = tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor] | None, torch.Tensor]
 
 
 @dataclass(frozen=True)
@@ -57,6 +61,10 @@ class EventPredictor:
         self._state: tuple[torch.Tensor, torch.Tensor] | None = None
         self._pending: tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor] | None] | None = None
         self.updates = 0
+        #: Held while the model is in use, so an off-path learner can swap weights in safely.
+        self.lock = threading.Lock()
+        #: The latest (input, LSTM state, target) training example, for an off-path learner.
+        self.last_example: Example | None = None
 
     def step(self, features: torch.Tensor, learn: bool = True) -> PredictionStep | None:
         """Score the previous prediction against `features` (C x H x W), learn from it, and
@@ -65,15 +73,17 @@ class EventPredictor:
         result = None
         if self._pending is not None:
             previous, state = self._pending
-            prediction, new_state = self.model(previous, state)
-            squared = (prediction - features) ** 2
-            loss = squared.sum()
-            if learn:
-                self.optimiser.zero_grad(set_to_none=True)
-                loss.backward()
-                self.optimiser.step()
-                self.updates += 1
+            with self.lock, torch.set_grad_enabled(learn):
+                prediction, new_state = self.model(previous, state)
+                squared = (prediction - features) ** 2
+                loss = squared.sum()
+                if learn:
+                    self.optimiser.zero_grad(set_to_none=True)
+                    loss.backward()
+                    self.optimiser.step()
+                    self.updates += 1
             self._state = (new_state[0].detach(), new_state[1].detach())
+            self.last_example = (previous, state, features)
             result = PredictionStep(squared.detach().sum(dim=0), float(loss.detach()))
         self._pending = (features, self._state)
         return result
@@ -82,6 +92,7 @@ class EventPredictor:
         """Forget the sequence (a new episode), keep what was learnt."""
         self._state = None
         self._pending = None
+        self.last_example = None
 
     def save(self, path: Path) -> None:
         torch.save({"model": self.model.state_dict(), "optimiser": self.optimiser.state_dict(),

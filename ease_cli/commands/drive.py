@@ -12,15 +12,12 @@ pose, torque off) before it exits.
 from __future__ import annotations
 
 import argparse
-import os
-import subprocess
 import sys
-import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from drivers.locobot.config import ConfigError, DriveConfig, load_drive_config
+from ease_cli import children
 from ease_cli.options import BusOptions, UsageError
 from firmware_bridge.bus.describe import format_rate
 from firmware_bridge.bus.node import Node
@@ -36,45 +33,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no status lines")
 
 
-@dataclass
-class DriverProcess:
-    name: str
-    process: subprocess.Popen[str]
-    errors: list[str] = field(default_factory=list)
-    reported: bool = False
-
-    def pump_stderr(self) -> None:
-        assert self.process.stderr is not None
-        for line in self.process.stderr:
-            self.errors.append(line.rstrip())
-            del self.errors[:-20]
-            sys.stderr.write(f"[{self.name}] {line}")
-
-
-def _spawn(name: str, config: Path, bus: BusOptions) -> DriverProcess:
+def _spawn(name: str, config: Path, bus: BusOptions) -> children.Child:
     command = [sys.executable, "-m", "drivers.locobot.run", name, "--config", str(config),
-               "--robot", bus.robot, "--profile", bus.profile, "--log-level", "warning"]
-    if bus.port is not None:
-        command += ["--port", str(bus.port)]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    driver = DriverProcess(name, process)
-    threading.Thread(target=driver.pump_stderr, daemon=True).start()
-    return driver
-
-
-def _wait_ready(driver: DriverProcess) -> None:
-    assert driver.process.stdout is not None
-    ready = threading.Event()
-
-    def read() -> None:
-        for line in driver.process.stdout:  # type: ignore[union-attr]
-            if line.startswith("ready"):
-                ready.set()
-
-    threading.Thread(target=read, daemon=True).start()
-    if not ready.wait(READY_TIMEOUT_S):
-        raise UsageError(f"the emulated robot did not start: {' / '.join(driver.errors[-3:])}")
+               "--log-level", "warning", *children.bus_arguments(bus)]
+    return children.spawn(name, command)
 
 
 def _status_line(name: str, status: object | None) -> str:
@@ -91,25 +53,10 @@ def _status_line(name: str, status: object | None) -> str:
     return f"{name:<7} {state:<12} {detail}{faults}"
 
 
-def _stop(drivers: list[DriverProcess]) -> None:
-    for driver in drivers:
-        if driver.process.poll() is None:
-            driver.process.terminate()
-    deadline = time.monotonic() + STOP_TIMEOUT_S
-    for driver in drivers:
-        try:
-            driver.process.wait(max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            print(f"ease drive: {driver.name} did not stop in {STOP_TIMEOUT_S:g} s; killing it",
-                  file=sys.stderr)
-            driver.process.kill()
-            driver.process.wait(5)
-
-
-def _stop_all(drivers: list[DriverProcess]) -> None:
+def _stop_all(drivers: list[children.Child]) -> None:
     """Drivers first (they still need their devices to stop safely), the emulated robot last."""
-    _stop([d for d in drivers if d.name != "emulator"])
-    _stop([d for d in drivers if d.name == "emulator"])
+    children.stop([d for d in drivers if d.name != "emulator"], STOP_TIMEOUT_S, "ease drive")
+    children.stop([d for d in drivers if d.name == "emulator"], STOP_TIMEOUT_S, "ease drive")
 
 
 def run(args: argparse.Namespace, bus: BusOptions) -> int:
@@ -123,12 +70,12 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     names = [n for n in ("base", "arm", "camera") if getattr(config, n) is not None]
     if not names:
         raise UsageError(f"{args.config} names no driver ([base], [arm] or [camera])")
-    drivers: list[DriverProcess] = []
+    drivers: list[children.Child] = []
     try:
         if config.emulator.enabled:
             emulator = _spawn("emulator", args.config, bus)
             drivers.append(emulator)
-            _wait_ready(emulator)
+            emulator.wait_ready(READY_TIMEOUT_S, "the emulated robot")
         drivers += [_spawn(name, args.config, bus) for name in names]
         print(f"ease drive: started {', '.join(names)}"
               f"{' against the emulated robot' if config.emulator.enabled else ''}; Ctrl-C stops",
@@ -145,7 +92,7 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     return 1 if failed else 0
 
 
-def _supervise(drivers: list[DriverProcess], names: list[str], bus: BusOptions,
+def _supervise(drivers: list[children.Child], names: list[str], bus: BusOptions,
                args: argparse.Namespace) -> None:
     deadline = time.monotonic() + args.duration if args.duration else None
     with Node("drive_supervisor", robot=bus.robot, profile=bus.session_profile(), announce=False) as node:

@@ -7,7 +7,7 @@ import re
 import threading
 from pathlib import Path
 
-from ease_cli.options import BusOptions, UsageError
+from ease_cli.options import BusOptions, UsageError, check_scenario
 from firmware_bridge.bus.node import Node
 from sim_twin import scenarios
 
@@ -44,9 +44,7 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
 
     if args.devices and args.lockstep:
         raise UsageError("--lockstep cannot go with --devices: the drivers run in real time")
-    if args.scenario not in scenarios.SCENARIOS:
-        known = ", ".join(sorted(scenarios.SCENARIOS))
-        raise UsageError(f"unknown scenario {args.scenario!r}; known: {known}")
+    check_scenario(args.scenario)
     width, height = args.size
     config = TwinConfig(world=WorldConfig(scenario=args.scenario, seed=args.seed, width=width, height=height,
                                           clutter_scale=args.clutter_scale, distractors=args.distractors),

@@ -53,3 +53,37 @@ def test_rewards() -> None:
         reward("hybrid", (0, 0), 224, 224)
     with pytest.raises(ValueError, match="unknown variant"):
         reward("greedy", (0, 0), 224, 224)
+
+
+def test_the_intrinsic_reward_peaks_when_the_uncertainty_peak_is_centred() -> None:
+    from ease_agent.perception.error_map import attention
+
+    rewards = {}
+    for row in range(7):
+        for col in range(7):
+            errors = torch.ones(7, 7)
+            errors[row, col] = 50.0  # the uncertainty peak in this cell
+            rewards[(row, col)] = intrinsic_reward(attention(errors, 224, 224).point, 224, 224)
+    assert max(rewards, key=rewards.get) == (3, 3) and rewards[(3, 3)] == 0.0
+    assert rewards[(3, 2)] == rewards[(3, 4)] == rewards[(2, 3)] > rewards[(3, 1)] > rewards[(0, 0)]
+
+
+def test_hybrid_and_supervised_rewards_take_the_twins_tracking_reward(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from ease_agent.control.dqn import DqnConfig
+    from ease_agent.training.trainer import TrainConfig, Trainer
+
+    seen: dict[str, list[dict[str, float]]] = {}
+    for variant in ("hybrid", "supervised"):
+        trainer = Trainer(TrainConfig(variant=variant, steps=6, stage_one_steps=6, calibration_frames=0,
+                                      checkpoint_every=10**9, dqn=DqnConfig(hidden=16, replay_capacity=64)),
+                          tmp_path / variant)
+        try:
+            trainer.run(lambda progress, metrics, v=variant: seen.setdefault(v, []).append(dict(metrics)))
+        finally:
+            trainer.close()
+    for metrics in seen["supervised"]:
+        assert metrics["reward"] == metrics["tracking"]
+    for metrics in seen["hybrid"]:
+        intrinsic = intrinsic_reward((metrics["focus_x"], metrics["focus_y"]), 224, 224)
+        assert metrics["reward"] == pytest.approx(intrinsic + metrics["tracking"])
+    assert any(m["tracking"] != 0 for m in seen["hybrid"])

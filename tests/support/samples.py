@@ -91,7 +91,8 @@ def sample_messages() -> dict[Topic, Message]:
                                         jpeg_base64=Keyframe.encode_jpeg(jpeg_bytes(pattern))),
         Topic.AGENT_STATUS: AgentStatus(header=header, state=AgentState.RUNNING, rate_hz=29.9,
                                         latency_p50_ms=12.5, latency_p99_ms=25.0,
-                                        frames_processed=1000, frames_skipped=3),
+                                        frames_in=1003, frames_processed=1000, frames_skipped=3,
+                                        action="turn_left", interventions={"smoothed": 12, "bumper": 1}),
         Topic.SIM_GROUND_TRUTH: GroundTruth(
             header=header, frame_seq=120, robot=Pose2D(x=0.0, y=0.0, theta=0.0),
             target=Pose2D(x=2.0, y=0.5, theta=3.14), target_distance=2.06, target_bearing=0.24,

@@ -25,9 +25,10 @@ from firmware_bridge.bus.errors import InvalidMessageError, check_size
 JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
 
-def constrained(default: Any = dataclasses.MISSING, **schema: Any) -> Any:
+def constrained(default: Any = dataclasses.MISSING, *, default_factory: Any = dataclasses.MISSING,
+                **schema: Any) -> Any:
     """A dataclass field whose JSON Schema gains extra keywords (minimum, maxLength, ...)."""
-    return dataclasses.field(default=default, metadata={"schema": schema})
+    return dataclasses.field(default=default, default_factory=default_factory, metadata={"schema": schema})
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, slots=True)

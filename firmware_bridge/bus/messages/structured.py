@@ -235,8 +235,12 @@ class AgentStatus(JsonMessage):
     rate_hz: float = constrained(0.0, minimum=0.0)
     latency_p50_ms: float = constrained(0.0, minimum=0.0)
     latency_p99_ms: float = constrained(0.0, minimum=0.0)
+    frames_in: int = constrained(0, minimum=0)  # camera frames that arrived
     frames_processed: int = constrained(0, minimum=0)
-    frames_skipped: int = constrained(0, minimum=0)
+    frames_skipped: int = constrained(0, minimum=0)  # camera frames never processed (seq gaps)
+    action: str = constrained("", maxLength=32)  # the motion primitive chosen last
+    #: Commands the command filter suppressed or altered, by reason.
+    interventions: dict[str, int] = constrained(default_factory=dict, maxProperties=32)
 
 
 @dataclass(**_MESSAGE)

@@ -1,0 +1,60 @@
+"""The agent at the camera's frame rate: the twin rendering 224 x 224 at 30 fps in one process,
+the agent in another, over Zenoh on loopback (`ease sim`). Achieved rate, camera frames
+skipped, and frame-to-command latency (capture stamp to the command's publication) p50/p99,
+against the camera's 33.3 ms frame interval. Target: 30 fps with at most 1 % of frames skipped
+and p99 under 33 ms.
+
+    .venv/bin/python benchmarks/bench_agent.py [--quick] [--duration 30]
+
+Writes benchmarks/results/agent.json (not with --quick).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+
+import torch
+from common import finish
+
+FRAME_INTERVAL_MS = 1000 / 30
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--duration", type=float, default=30.0)
+    args = parser.parse_args()
+    duration = 8.0 if args.quick else args.duration
+    with tempfile.TemporaryDirectory() as out:
+        command = [sys.executable, "-m", "ease_cli.main", "sim", "--duration", str(duration), "--json",
+                   "--out", out]
+        done = subprocess.run(command, capture_output=True, text=True, timeout=duration + 300)
+    if done.returncode != 0:
+        sys.exit(f"ease sim failed: {done.stderr[-2000:]}")
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    camera_frames = max(1, summary["camera_frames"])
+    record = {
+        "duration_s": duration,
+        "achieved_fps": summary["fps"],
+        "target_fps": 30.0,
+        "fps_ratio": round(summary["fps"] / 30.0, 3),
+        "camera_frames": summary["camera_frames"],
+        "camera_fps": round(summary["camera_frames"] / duration, 2),
+        "frames_processed": summary["frames"],
+        "skipped_frames": summary["skipped_frames"],
+        "skipped_share": round(summary["skipped_frames"] / camera_frames, 3),
+        "latency_ms": summary["latency_ms"],
+        "baseline_frame_interval_ms": round(FRAME_INTERVAL_MS, 1),
+        "p99_ratio_to_frame_interval": round(summary["latency_ms"]["p99"] / FRAME_INTERVAL_MS, 2),
+        "met": summary["fps"] >= 29.7 and summary["skipped_frames"] <= 0.01 * camera_frames
+        and summary["latency_ms"]["p99"] < FRAME_INTERVAL_MS,
+    }
+    finish("agent", record, quick=args.quick, torch=torch.__version__, threads=str(torch.get_num_threads()))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,129 @@
+"""Deep Q-learning for the LSTM-QVal network: the paper's settings (replay 50,000, batch 32,
+learning rate 1e-5, gamma 0.99, a target network, epsilon decaying to 0.02, Huber TD loss) with
+sequence replay and burn-in for the recurrent state (see `replay.py` for why)."""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ease_agent.control.q_network import LstmQNetwork
+from ease_agent.control.replay import NO_ACTION, SequenceReplay
+
+LstmState = tuple[torch.Tensor, torch.Tensor]
+
+
+@dataclass(frozen=True)
+class DqnConfig:
+    actions: int = 7
+    hidden: int = 1024  # LSTM-QVal's aggregate, as in the paper
+    replay_capacity: int = 50_000
+    batch: int = 32
+    learning_rate: float = 1e-5
+    gamma: float = 0.99
+    burn_in: int = 4
+    unroll: int = 8
+    target_sync_every: int = 1_000  # learner updates between target-network copies
+    epsilon_start: float = 1.0
+    epsilon_end: float = 0.02
+    epsilon_decay_steps: int = 100_000  # environment steps of decay, counted from the TD stage
+    gradient_clip: float = 10.0
+    seed: int = 0
+
+    @property
+    def sequence(self) -> int:
+        return self.burn_in + self.unroll + 1
+
+
+def epsilon(config: DqnConfig, steps_into_td: int) -> float:
+    """Linear decay from `epsilon_start` to `epsilon_end`; fully random before the TD stage."""
+    if steps_into_td <= 0:
+        return 1.0
+    fraction = min(1.0, steps_into_td / max(1, config.epsilon_decay_steps))
+    return config.epsilon_start + fraction * (config.epsilon_end - config.epsilon_start)
+
+
+class QPolicy:
+    """Acting: greedy (or epsilon-greedy) on the Q-network, carrying the LSTM state from frame
+    to frame within an episode."""
+
+    def __init__(self, network: LstmQNetwork, rng: np.random.Generator) -> None:
+        self.network, self.rng = network, rng
+        self.state: LstmState | None = None
+        self.last_q: torch.Tensor | None = None
+
+    def reset(self) -> None:
+        self.state, self.last_q = None, None
+
+    @torch.no_grad()
+    def act(self, features: torch.Tensor, alpha: torch.Tensor, explore: float = 0.0) -> int:
+        q, self.state = self.network(features[None, None].float(), alpha[None, None].float(), self.state)
+        self.last_q = q[0, 0]
+        if explore > 0 and self.rng.random() < explore:
+            return int(self.rng.integers(0, q.shape[-1]))
+        return int(torch.argmax(self.last_q))
+
+
+@dataclass(frozen=True)
+class UpdateStats:
+    loss: float
+    mean_q: float
+
+
+class DqnLearner:
+    def __init__(self, config: DqnConfig | None = None, device: str = "cpu") -> None:
+        self.config = config or DqnConfig()
+        self.device = torch.device(device)
+        torch.manual_seed(self.config.seed)
+        self.online = LstmQNetwork(self.config.actions, self.config.hidden).to(self.device)
+        self.target = copy.deepcopy(self.online).requires_grad_(False)
+        self.optimiser = torch.optim.Adam(self.online.parameters(), lr=self.config.learning_rate)
+        self.replay = SequenceReplay(self.config.replay_capacity)
+        self.rng = np.random.default_rng(self.config.seed)
+        self.updates = 0
+
+    def policy(self) -> QPolicy:
+        return QPolicy(self.online, self.rng)
+
+    def ready(self) -> bool:
+        return self.replay.can_sample(self.config.sequence)
+
+    def update(self) -> UpdateStats:
+        """One gradient step on a batch of replayed sequences."""
+        c = self.config
+        batch = self.replay.sample(c.batch, c.sequence, self.rng)
+        features, alpha = batch.features.to(self.device), batch.alpha.to(self.device)
+        with torch.no_grad():  # burn-in: warm the recurrent state up without learning from it
+            _, online_state = self.online(features[:c.burn_in], alpha[:c.burn_in])
+            _, target_state = self.target(features[:c.burn_in], alpha[:c.burn_in])
+            next_q, _ = self.target(features[c.burn_in:], alpha[c.burn_in:], target_state)
+        q, _ = self.online(features[c.burn_in:-1], alpha[c.burn_in:-1], online_state)
+        actions = batch.actions[c.burn_in:-1].to(self.device)
+        rewards = batch.rewards[c.burn_in:-1].to(self.device)
+        terminal = batch.terminal[c.burn_in:-1].to(self.device)
+        valid = actions != NO_ACTION  # always true inside one episode's window; kept as a guard
+        taken = q.gather(-1, actions.clamp(min=0).unsqueeze(-1)).squeeze(-1)
+        bootstrap = next_q[1:].max(dim=-1).values
+        target = rewards + c.gamma * bootstrap * (~terminal).float()
+        loss = torch.nn.functional.smooth_l1_loss(taken[valid], target[valid])
+        self.optimiser.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(self.online.parameters(), c.gradient_clip)
+        self.optimiser.step()
+        self.updates += 1
+        if self.updates % c.target_sync_every == 0:
+            self.target.load_state_dict(self.online.state_dict())
+        return UpdateStats(float(loss.detach()), float(taken.detach().mean()))
+
+    def state_dict(self) -> dict[str, object]:
+        return {"online": self.online.state_dict(), "target": self.target.state_dict(),
+                "optimiser": self.optimiser.state_dict(), "updates": self.updates}
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        self.online.load_state_dict(state["online"])  # type: ignore[arg-type]
+        self.target.load_state_dict(state["target"])  # type: ignore[arg-type]
+        self.optimiser.load_state_dict(state["optimiser"])  # type: ignore[arg-type]
+        self.updates = int(state["updates"])  # type: ignore[call-overload]

@@ -1,0 +1,70 @@
+"""Scoring a live session from the bus: the twin's ground truth per camera frame against the
+agent's events, keyframes and final status (what `ease sim` prints)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from ease_agent.evaluation.boundaries import RELAXED, mean_over
+from ease_agent.evaluation.tracking import in_view_share, split_episodes, summarise, tracking_reward
+from firmware_bridge.bus.messages import AgentStatus, EventBoundary, GroundTruth
+from firmware_bridge.bus.node import Node
+from firmware_bridge.bus.topics import Topic
+
+
+def true_boundaries(truths: list[GroundTruth]) -> list[int]:
+    """Camera frames at which the target's action changes."""
+    ordered = sorted(truths, key=lambda t: t.frame_seq)
+    pairs = zip(ordered, ordered[1:], strict=False)
+    return [b.frame_seq for a, b in pairs if b.action_index != a.action_index]
+
+
+class SessionObserver:
+    def __init__(self, node: Node) -> None:
+        self._truth = node.subscribe(Topic.SIM_GROUND_TRUTH, capacity=100_000)
+        self._events = node.subscribe(Topic.AGENT_EVENTS, capacity=10_000)
+        self._keyframes = node.subscribe(Topic.AGENT_KEYFRAMES, capacity=10_000)
+        self.truths: list[GroundTruth] = []
+        self.events: list[EventBoundary] = []
+        self.keyframes = 0
+        self._scoring = False
+
+    def start(self) -> None:
+        """From now on the session counts: what arrived before is dropped."""
+        while self._truth.recv(0) is not None:
+            pass
+        self._scoring = True
+
+    def pump(self, timeout: float) -> None:
+        first = self._truth.recv(timeout)
+        for item in [first, *iter(lambda: self._truth.recv(0), None)]:
+            if item is not None and self._scoring:
+                self.truths.append(item.message)
+        self.events += [i.message for i in iter(lambda: self._events.recv(0), None)]
+        self.keyframes += sum(1 for _ in iter(lambda: self._keyframes.recv(0), None))
+
+    def summary(self, final_status_json: str, rrd: Path) -> dict[str, Any]:
+        status = AgentStatus.decode(final_status_json.encode())
+        truths = sorted(self.truths, key=lambda t: t.frame_seq)
+        truth_boundaries = true_boundaries(truths)
+        first = truths[0].frame_seq if truths else 0
+        predicted = [e.frame_seq for e in self.events if e.frame_seq >= first]
+        episodes = split_episodes(tracking_reward(t.target_distance, t.target_bearing) for t in truths)
+        tracking = summarise(episodes) if episodes else None
+        return {
+            "frames": status.frames_processed,
+            "fps": round(status.rate_hz, 2),
+            "skipped_frames": status.frames_skipped,
+            "latency_ms": {"p50": round(status.latency_p50_ms, 1), "p99": round(status.latency_p99_ms, 1)},
+            "events": {"predicted": len(predicted), "ground_truth": len(truth_boundaries),
+                       "f1_relaxed": round(mean_over(predicted, truth_boundaries, RELAXED).f1, 3)},
+            "keyframes": self.keyframes,
+            "tracking": {"AR": round(tracking.ar_mean, 1) if tracking else 0.0,
+                         "AL": round(tracking.al_mean, 1) if tracking else 0.0,
+                         "episodes": tracking.episodes if tracking else 0,
+                         "in_view": round(in_view_share([t.target_in_view for t in truths]), 3)},
+            "camera_frames": len(truths),
+            "interventions": status.interventions or {},
+            "files": {"rrd": str(rrd), "mcap": None},
+        }

@@ -1,0 +1,209 @@
+"""The EASE agent on the bus: one loop, one camera frame at a time, the newest only.
+
+Per frame: perception (encoder, LSTM-Event, attention, boundaries, keyframes), the target filter,
+the LSTM-QVal policy, the command filter, then the velocity command is published (high
+priority) before anything else. Events and keyframes follow on the bus; the Rerun log and any
+online learning are handed to worker threads and never delay a command. When no frame comes
+the loop still ticks at the frame rate, so the command filter can command a stop (stale frames),
+and the status says why the agent is holding. On shutdown it publishes a stop, then leaves.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ease_agent import checkpoint
+from ease_agent.control.command_filter import CommandFilter, CommandFilterConfig, FilterInputs
+from ease_agent.control.dqn import QPolicy
+from ease_agent.control.primitives import INDEX, Primitive
+from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
+from ease_agent.models import DEFAULT_CHECKPOINT
+from ease_agent.perception.pipeline import PerceptionResult
+from ease_agent.perception.publishing import PerceptionPublisher
+from ease_agent.runtime.adaptation import OnlineAdaptation
+from ease_agent.runtime.offpath import OffPathWorker
+from firmware_bridge.bus.messages import AgentState, AgentStatus, RawImage, VelocityCommand
+from firmware_bridge.bus.node import Node
+from firmware_bridge.bus.topics import Topic
+
+log = logging.getLogger(__name__)
+
+UNIFORM = torch.full((7, 7), 1 / 49)
+STOP_REASONS = ("estop", "base_gone", "stale_frames", "cliff", "wheel_drop")
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    checkpoint: Path = DEFAULT_CHECKPOINT
+    command_filter: CommandFilterConfig = field(default_factory=CommandFilterConfig)
+    target_filter: TargetFilterConfig = field(default_factory=TargetFilterConfig)
+    #: When the target is lost (alpha diffuse for a while), turn towards where the Kalman filter
+    #: says it went instead of following the policy: the paper's implicit memory, made explicit.
+    search_when_lost: bool = True
+    learn_online: bool = False
+    rerun: Path | None = None
+    privacy: bool = True  # no camera images in the Rerun log (keyframes stay)
+    #: Nodes that drive the base; the agent stops commanding motion when none of them is alive.
+    base_nodes: tuple[str, ...] = ("base_driver", "twin", "emulated_robot")
+    tick_s: float = 1 / 30  # the loop's period when no frame arrives
+    status_every_s: float = 1.0
+    threads: int | None = None
+
+
+@dataclass
+class AgentCounters:
+    frames_in: int = 0
+    processed: int = 0
+    skipped: int = 0
+    latencies_ms: list[float] = field(default_factory=list)
+    actions: Counter[str] = field(default_factory=Counter)
+    searches: int = 0
+
+    def latency(self, quantile: float) -> float:
+        return float(np.quantile(self.latencies_ms, quantile)) if self.latencies_ms else 0.0
+
+
+class EaseAgent:
+    def __init__(self, node: Node, config: AgentConfig) -> None:
+        self.node, self.config = node, config
+        if config.threads is not None:
+            torch.set_num_threads(config.threads)
+        self.model = checkpoint.load(config.checkpoint, threads=config.threads)
+        self.perception = self.model.perception
+        self.primitives: tuple[Primitive, ...] = self.model.primitives.primitives()
+        self.policy = QPolicy(self.model.network, np.random.default_rng(0))
+        self.command_filter = CommandFilter(config.command_filter)
+        self.target: TargetFilter | None = None
+        self.inputs = FilterInputs()
+        self.counters = AgentCounters()
+        self.frames = node.subscribe(Topic.CAMERA_COLOR, newest_only=True)
+        self.sensors = node.subscribe(Topic.BASE_SENSORS, newest_only=True)
+        self.estop = node.subscribe(Topic.SAFETY_ESTOP, capacity=16)
+        self.nodes = node.watch_nodes()
+        self.commands = node.publisher(Topic.BASE_CMD_VEL)
+        self.status = node.publisher(Topic.AGENT_STATUS)
+        self.results = PerceptionPublisher(node)
+        self.rerun: OffPathWorker[tuple[PerceptionResult, np.ndarray, int, float | None]] | None = None
+        if config.rerun is not None:
+            from ease_agent.perception.rerun_log import RerunLog
+
+            rerun_log = RerunLog(config.rerun, privacy=config.privacy)
+            self._rerun_log = rerun_log
+            self.rerun = OffPathWorker("rerun-log", lambda item: rerun_log.log(*item), capacity=64)
+        self.adaptation = OnlineAdaptation(self.perception.predictor) if config.learn_online else None
+        self.last_seq: int | None = None
+        self.action = "stop"
+        self.holding_reason = "waiting for the first camera frame"
+        self.started = time.monotonic()
+
+    # -- inputs -------------------------------------------------------------------------------
+
+    def _refresh_inputs(self) -> None:
+        while (item := self.sensors.recv(0)) is not None:
+            self.inputs.sensors = item.message
+        while (item := self.estop.recv(0)) is not None:
+            self.inputs.estop = item.message.engaged
+        self.inputs.base_alive = any(name in self.nodes.alive for name in self.config.base_nodes)
+
+    def _count_frame(self, seq: int) -> None:
+        self.counters.frames_in += 1
+        if self.last_seq is not None and seq > self.last_seq + 1:
+            self.counters.skipped += seq - self.last_seq - 1
+        self.last_seq = seq
+
+    # -- one frame --------------------------------------------------------------------------
+
+    def _decide(self, image: np.ndarray, stamp_ns: int, seq: int) -> tuple[Primitive, PerceptionResult]:
+        result = self.perception.step(image, stamp_ns)
+        height, width = image.shape[:2]
+        if self.target is None:
+            self.target = TargetFilter(width, height, self.config.target_filter)
+        focus = result.attention
+        self.target.update(focus.point if focus else None, focus.alpha if focus else None)
+        alpha = focus.alpha if focus is not None else UNIFORM
+        index = self.policy.act(result.features, alpha)
+        if self.config.search_when_lost and self.target.lost:
+            # Turn towards the side where the filter says the target went.
+            index = INDEX["turn_left"] if self.target.point[0] < width / 2 else INDEX["turn_right"]
+            self.counters.searches += 1
+        return self.primitives[index], result
+
+    def step(self, timeout: float) -> None:
+        """Wait up to `timeout` for the newest frame, then command the base once."""
+        item = self.frames.recv(timeout=timeout)
+        now = time.monotonic()
+        self._refresh_inputs()
+        wish = (0.0, 0.0)
+        result = image = None
+        if item is not None:
+            self._count_frame(item.message.header.seq)
+            image = item.message.to_array()
+            primitive, result = self._decide(image, item.message.header.stamp_ns, item.message.header.seq)
+            self.inputs.last_frame_at = now
+            self.action = primitive.name
+            wish = (primitive.linear, primitive.angular)
+        command = self.command_filter.apply(*wish, self.inputs, now, self.config.tick_s)
+        self.commands.publish(VelocityCommand(linear_x=command.linear, angular_z=command.angular,
+                                              source="ease_agent"))
+        self.holding_reason = ", ".join(r for r in command.reasons if r in STOP_REASONS)
+        if item is not None and result is not None and image is not None:
+            self.counters.latencies_ms.append((time.time_ns() - item.message.header.stamp_ns) / 1e6)
+            self.counters.processed += 1
+            self.counters.actions[self.action] += 1
+            self._after_command(result, image, item.message)
+
+    def _after_command(self, result: PerceptionResult, image: np.ndarray, frame: RawImage) -> None:
+        """Everything that may wait until the command is out."""
+        self.results.publish(result, frame.header.stamp_ns, frame.header.seq)
+        if self.rerun is not None:
+            self.rerun.submit((result, image, frame.header.stamp_ns, self.perception.detector.last_signal))
+        if self.adaptation is not None:
+            self.adaptation.offer()
+
+    # -- status and the loop ----------------------------------------------------------------
+
+    def status_message(self, state: AgentState | None = None) -> AgentStatus:
+        elapsed = max(1e-9, time.monotonic() - self.started)
+        if state is None:
+            state = AgentState.HOLDING if self.holding_reason else AgentState.RUNNING
+        interventions = dict(self.command_filter.interventions)
+        if self.counters.searches:
+            interventions["search_when_lost"] = self.counters.searches
+        if self.rerun is not None and self.rerun.dropped:
+            interventions["rerun_items_dropped"] = self.rerun.dropped
+        return AgentStatus(
+            state=state, reason=self.holding_reason[:256], rate_hz=self.counters.processed / elapsed,
+            latency_p50_ms=self.counters.latency(0.5), latency_p99_ms=self.counters.latency(0.99),
+            frames_in=self.counters.frames_in, frames_processed=self.counters.processed,
+            frames_skipped=self.counters.skipped, action=self.action, interventions=interventions)
+
+    def run(self, stop: threading.Event, duration: float | None = None) -> None:
+        self.status.publish(self.status_message(AgentState.STARTING))
+        next_status = time.monotonic() + self.config.status_every_s
+        deadline = None if duration is None else time.monotonic() + duration
+        while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
+            self.step(timeout=self.config.tick_s)
+            if time.monotonic() >= next_status:
+                self.status.publish(self.status_message())
+                next_status += self.config.status_every_s
+
+    def close(self) -> AgentStatus:
+        """Stop the base, say so, and finish the off-path work. Returns the final status."""
+        for _ in range(3):  # more than once: a single sample can be lost with a congested link
+            self.commands.publish(VelocityCommand(linear_x=0.0, angular_z=0.0, source="ease_agent"))
+        final = self.status_message(AgentState.STOPPED)
+        self.status.publish(final)
+        if self.rerun is not None:
+            self.rerun.close()
+            self._rerun_log.close()
+        if self.adaptation is not None:
+            self.adaptation.close()
+        return final

@@ -1,0 +1,1 @@
+"""Learning the policy in the twin (`ease train`)."""

@@ -1,0 +1,62 @@
+"""`ease agent`: the EASE agent against whatever publishes the topics (the robot or the twin)."""
+
+from __future__ import annotations
+
+import argparse
+import threading
+from pathlib import Path
+
+from ease_cli.options import BusOptions, UsageError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from ease_agent.models import DEFAULT_CHECKPOINT
+
+    parser.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT,
+                        help="agent checkpoint from `ease train` (default: the shipped one)")
+    parser.add_argument("--duration", type=float, help="stop after this many seconds")
+    parser.add_argument("--rerun", type=Path, help="write the review log (error maps, events) to this .rrd")
+    parser.add_argument("--no-privacy", action="store_true",
+                        help="put camera images in the Rerun log too (keyframes are always there)")
+    parser.add_argument("--learn-online", action="store_true",
+                        help="adapt the predictor while running, off the frame path (off on the robot)")
+    parser.add_argument("--no-search", action="store_true",
+                        help="follow the policy even when the target is lost (no Kalman-guided search)")
+    parser.add_argument("--stale-frame-s", type=float, default=0.3,
+                        help="stop commanding motion when no frame arrived for this long")
+    parser.add_argument("--threads", type=int, help="torch CPU threads")
+    parser.add_argument("--json", action="store_true", help="print the final status as one JSON line")
+
+
+def run(args: argparse.Namespace, bus: BusOptions) -> int:
+    from ease_agent.checkpoint import CheckpointError
+    from ease_agent.control.command_filter import CommandFilterConfig
+    from ease_agent.runtime.agent import AgentConfig, EaseAgent
+    from firmware_bridge.bus.node import Node
+
+    if args.stale_frame_s <= 0:
+        raise UsageError("--stale-frame-s must be positive")
+    config = AgentConfig(checkpoint=args.checkpoint, rerun=args.rerun, privacy=not args.no_privacy,
+                         learn_online=args.learn_online, search_when_lost=not args.no_search,
+                         command_filter=CommandFilterConfig(stale_frame_s=args.stale_frame_s),
+                         threads=args.threads)
+    stop = threading.Event()
+    with Node("agent", robot=bus.robot, profile=bus.session_profile()) as node:
+        try:
+            agent = EaseAgent(node, config)
+        except CheckpointError as exc:
+            raise UsageError(str(exc)) from None
+        print(f"ready: ease agent on {bus.robot} with {args.checkpoint.name}; Ctrl-C stops", flush=True)
+        try:
+            agent.run(stop, args.duration)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            final = agent.close()
+    if args.json:
+        print(final.encode().decode(), flush=True)
+    else:
+        print(f"ease agent: {final.frames_processed} frames at {final.rate_hz:.1f} fps, "
+              f"{final.frames_skipped} skipped, latency p50 {final.latency_p50_ms:.0f} ms "
+              f"p99 {final.latency_p99_ms:.0f} ms", flush=True)
+    return 0

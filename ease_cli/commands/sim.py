@@ -1,0 +1,102 @@
+"""`ease sim`: the main job. The twin and the agent as separate processes on the bus, an episode
+of a person going through several actions, the agent's Rerun log, and a summary scored against
+the twin's ground truth: frames, rate, latency, events (F1 against the true action changes),
+keyframes, and tracking by AD-VAT's rule."""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from ease_cli import children
+from ease_cli.options import BusOptions, UsageError, check_scenario
+
+START_TIMEOUT_S = 90.0  # the agent loads torch and its checkpoint; slow on a busy 2-core machine
+STOP_TIMEOUT_S = 15.0
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from ease_agent.models import DEFAULT_CHECKPOINT
+
+    parser.add_argument("--duration", type=float, default=60.0, help="seconds the agent runs (60)")
+    parser.add_argument("--scenario", default="room", help="room, city, urban or office")
+    parser.add_argument("--seed", type=int, default=0, help="the same seed, the same person and room")
+    parser.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT, help="agent checkpoint")
+    parser.add_argument("--out", type=Path, help="folder for the session's files (default runs/sim-TIME)")
+    parser.add_argument("--threads", type=int, help="torch CPU threads of the agent")
+    parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+
+
+def _python(*arguments: str) -> list[str]:
+    return [sys.executable, "-m", "ease_cli.main", *arguments]
+
+
+def run(args: argparse.Namespace, bus: BusOptions) -> int:
+    from ease_agent.evaluation.session import SessionObserver
+    from firmware_bridge.bus.node import Node
+
+    check_scenario(args.scenario)
+    if args.duration <= 0:
+        raise UsageError("--duration must be positive")
+    if not args.checkpoint.is_file():
+        raise UsageError(f"checkpoint {args.checkpoint} does not exist; train one with `ease train`")
+    out = args.out or Path("runs") / datetime.datetime.now().strftime("sim-%Y%m%d-%H%M%S")
+    out.mkdir(parents=True, exist_ok=True)
+    rrd = out / "agent.rrd"
+    bus_args = children.bus_arguments(bus)
+    started: list[children.Child] = []
+    say = (lambda text: print(text, file=sys.stderr, flush=True)) if args.json else print
+    with Node("sim", robot=bus.robot, profile=bus.session_profile(), announce=False) as node:
+        observer = SessionObserver(node)
+        try:
+            twin_command = _python("twin", "--scenario", args.scenario, "--seed", str(args.seed), *bus_args)
+            twin = children.spawn("twin", twin_command, ready_prefix="ease twin:")
+            started.append(twin)
+            twin.wait_ready(START_TIMEOUT_S, "the twin")
+            agent_command = _python("agent", "--checkpoint", str(args.checkpoint), "--rerun", str(rrd),
+                                    "--duration", str(args.duration), "--json", *bus_args)
+            if args.threads:
+                agent_command += ["--threads", str(args.threads)]
+            agent = children.spawn("agent", agent_command)
+            started.append(agent)
+            agent.wait_ready(START_TIMEOUT_S, "the agent")
+            observer.start()  # score from the moment the agent is up
+            say(f"ease sim: twin and agent running in {args.scenario} (seed {args.seed}) "
+                f"for {args.duration:g} s")
+            deadline = time.monotonic() + args.duration + STOP_TIMEOUT_S
+            while agent.process.poll() is None and time.monotonic() < deadline:
+                observer.pump(timeout=0.5)
+            if agent.process.poll() is None:
+                raise UsageError("the agent did not finish in time")
+            observer.pump(timeout=0.5)
+        except KeyboardInterrupt:
+            say("ease sim: interrupted; stopping")
+        finally:
+            children.stop(list(reversed(started)), STOP_TIMEOUT_S, "ease sim")
+    final = next((line for line in reversed(started[-1].output) if line.startswith("{")), None)
+    if len(started) < 2 or final is None:
+        problem = " / ".join(started[-1].errors[-3:]) if started else "nothing started"
+        raise UsageError(f"the agent gave no final status: {problem}")
+    summary = observer.summary(final, rrd)
+    print(json.dumps(summary) if args.json else _format(summary), flush=True)
+    return 0
+
+
+def _format(summary: dict[str, Any]) -> str:
+    events, tracking, latency = summary["events"], summary["tracking"], summary["latency_ms"]
+    return "\n".join([
+        f"frames     {summary['frames']} processed at {summary['fps']:.1f} fps, {summary['skipped_frames']} "
+        "camera frames skipped",
+        f"latency    capture to command p50 {latency['p50']:.0f} ms, p99 {latency['p99']:.0f} ms",
+        f"events     {events['predicted']} found, {events['ground_truth']} in the ground truth, "
+        f"F1 (relaxed, 15-45 frames) {events['f1_relaxed']:.2f}",
+        f"keyframes  {summary['keyframes']}",
+        f"tracking   AR {tracking['AR']:.1f}, AL {tracking['AL']:.0f} (AD-VAT), target in view "
+        f"{100 * tracking['in_view']:.0f} % of frames",
+        f"files      {summary['files']['rrd']} (open with `rerun {summary['files']['rrd']}`)",
+    ])

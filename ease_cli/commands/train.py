@@ -1,0 +1,87 @@
+"""`ease train`: learn the policy in the twin (two stages: predictor only, then the TD loss too)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ease_cli.options import BusOptions, UsageError, check_scenario
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--variant", choices=("ease", "hybrid", "supervised"), default="ease",
+                        help="reward: intrinsic, intrinsic + tracking, or tracking alone")
+    parser.add_argument("--scenario", default="room", help="room, city, urban or office")
+    parser.add_argument("--steps", type=int, default=300_000, help="environment steps in all")
+    parser.add_argument("--stage-one", type=int, default=50_000,
+                        help="first steps that train only the predictor (random actions)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--device", default="cpu", help="cpu, or cuda where there is one")
+    parser.add_argument("--out", type=Path, help="run folder (default runs/train-VARIANT-SCENARIO)")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out")
+    parser.add_argument("--checkpoint-every", type=int, default=10_000)
+    parser.add_argument("--hidden", type=int, default=1024, help="LSTM-QVal size (the paper's 1024)")
+    parser.add_argument("--learning-rate", type=float, default=1e-5)
+    parser.add_argument("--gamma", type=float, default=0.99, help="discount")
+    parser.add_argument("--batch", type=int, default=32, help="replayed sequences per update")
+    parser.add_argument("--target-sync", type=int, default=1000, help="updates between target-network copies")
+    parser.add_argument("--epsilon-decay", type=int, default=100_000,
+                        help="steps over which epsilon falls to 0.02, from the start of stage two")
+    parser.add_argument("--update-every", type=int, default=4, help="environment steps per learner update")
+    parser.add_argument("--replay", type=int, default=50_000, help="replay buffer size")
+    parser.add_argument("--threads", type=int, help="torch CPU threads")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar (logs instead)")
+
+
+def run(args: argparse.Namespace, bus: BusOptions) -> int:
+    import torch
+
+    from ease_agent.checkpoint import CheckpointError
+    from ease_agent.control.dqn import DqnConfig
+    from ease_agent.training.progress import ProgressBar
+    from ease_agent.training.trainer import TrainConfig, Trainer
+
+    check_scenario(args.scenario)
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
+        raise UsageError(f"--device {args.device}: this machine has no CUDA device; use --device cpu")
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    try:
+        config = TrainConfig(
+            variant=args.variant, scenario=args.scenario, steps=args.steps, stage_one_steps=args.stage_one,
+            update_every=args.update_every, checkpoint_every=args.checkpoint_every, seed=args.seed,
+            device=args.device, dqn=DqnConfig(hidden=args.hidden, learning_rate=args.learning_rate,
+                                              gamma=args.gamma, batch=args.batch,
+                                              target_sync_every=args.target_sync,
+                                              epsilon_decay_steps=args.epsilon_decay,
+                                              replay_capacity=args.replay, seed=args.seed))
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    out = args.out or Path("runs") / f"train-{args.variant}-{args.scenario}"
+    if not args.resume and (out / "resume.pt").exists():
+        raise UsageError(f"{out} already holds a run; add --resume to continue it or choose another --out")
+    trainer = Trainer(config, out)
+    try:
+        if args.resume:
+            trainer.resume()
+            print(f"ease train: resuming {out} at step {trainer.progress.step}", file=sys.stderr)
+        bar = ProgressBar(config.steps, initial=trainer.progress.step, enabled=not args.no_progress)
+        try:
+            path = trainer.run(bar.update)
+        except KeyboardInterrupt:
+            path = trainer.save()
+            print(f"\nease train: interrupted at step {trainer.progress.step}; saved, continue with --resume",
+                  file=sys.stderr)
+        finally:
+            bar.close()
+    except CheckpointError as exc:
+        raise UsageError(str(exc)) from None
+    finally:
+        trainer.close()
+    progress = trainer.progress
+    print(json.dumps({"checkpoint": str(path), "steps": progress.step,
+                      "episodes": len(progress.episode_scores), "seconds": round(progress.seconds, 1),
+                      "recent_AR": progress.recent_ar()}))
+    return 0

@@ -1,0 +1,107 @@
+"""The agent as a process against the twin as a process, over real Zenoh on loopback."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from waiting import publish_for, wait_for
+
+from ease_agent import checkpoint
+from ease_agent.control.q_network import LstmQNetwork
+from ease_agent.perception.pipeline import Perception
+from firmware_bridge.bus.messages import AgentState, EmergencyStop
+from firmware_bridge.bus.node import Node
+from firmware_bridge.bus.topics import Topic
+
+
+@pytest.fixture(scope="session")
+def small_checkpoint(tmp_path_factory: pytest.TempPathFactory, twin_frames) -> Path:  # type: ignore[no-untyped-def]
+    perception = Perception()
+    perception.calibrate(twin_frames)
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("agent") / "agent.pt"
+    model = checkpoint.AgentModel(perception, LstmQNetwork(hidden=64), info={"variant": "ease"})
+    checkpoint.save(path, model, compact=True)
+    return path
+
+
+def drain(subscription) -> None:  # type: ignore[no-untyped-def]
+    while subscription.recv(timeout=0) is not None:
+        pass
+
+
+def newest(subscription, seconds: float):  # type: ignore[no-untyped-def]
+    """Every message that arrives within `seconds`."""
+    items, deadline = [], time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        item = subscription.recv(timeout=0.05)
+        if item is not None:
+            items.append(item.message)
+    return items
+
+
+@pytest.mark.timeout(240)
+def test_the_agent_drives_from_frames_and_stops_when_they_stop(spawn, profile, small_checkpoint,
+                                                                tmp_path: Path) -> None:
+    with Node("test_watcher", profile=profile, announce=False) as node:
+        commands = node.subscribe(Topic.BASE_CMD_VEL, capacity=1000)
+        status = node.subscribe(Topic.AGENT_STATUS, capacity=100)
+        twin = spawn("twin", "--scenario", "room", "--seed", "3", ease=True)
+        agent = spawn("agent", "--checkpoint", str(small_checkpoint), "--rerun", str(tmp_path / "a.rrd"),
+                      "--stale-frame-s", "0.5", "--json", ease=True)
+        agent.wait_ready(120)
+        processed = []
+        assert wait_for(lambda: bool(processed.extend(
+            m for m in newest(status, 0.5) if m.frames_processed >= 10) or processed), timeout=120), \
+            agent.stderr_text()[-2000:]
+        running = processed[-1]
+        assert running.state == AgentState.RUNNING and running.frames_in >= running.frames_processed
+        assert running.latency_p50_ms > 0 and running.action
+        moving = newest(commands, 2.0)
+        assert moving and any(m.linear_x != 0 or m.angular_z != 0 for m in moving)
+        assert all(m.source == "ease_agent" for m in moving)
+
+        # The emergency stop on the bus: every command is a stop while it is engaged.
+        estop = node.publisher(Topic.SAFETY_ESTOP)
+        publish_for(estop, EmergencyStop(engaged=True, source="test"), 1.0)
+        drain(commands)  # what was already decided before the stop arrived
+        held = newest(commands, 1.5)
+        assert held and all(m.linear_x == 0 and m.angular_z == 0 for m in held)
+        publish_for(estop, EmergencyStop(engaged=False, source="test"), 0.3)
+
+        # Stop the twin: no frames and no base. The agent commands stops and says why.
+        twin.terminate()
+        time.sleep(1.5)
+        drain(commands)
+        after = newest(commands, 1.0)
+        assert after and all(m.linear_x == 0 and m.angular_z == 0 for m in after)
+        holding = [m for m in newest(status, 2.5) if m.state == AgentState.HOLDING]
+        assert holding and "stale_frames" in holding[-1].reason
+        assert holding[-1].interventions["estop"] > 0 and holding[-1].interventions["stale_frames"] > 0
+
+        # A clean shutdown ends with a stop and a final status.
+        assert agent.terminate(30) == 0, agent.stderr_text()[-2000:]
+    final = json.loads(agent.lines[-1])
+    assert final["state"] == "stopped" and final["frames_processed"] >= 10
+    assert (tmp_path / "a.rrd").stat().st_size > 1000
+
+
+@pytest.mark.timeout(300)
+def test_ease_sim_runs_an_episode_and_prints_the_summary(spawn, small_checkpoint, tmp_path: Path) -> None:
+    sim = spawn("sim", "--duration", "10", "--json", "--checkpoint", str(small_checkpoint), "--out",
+                str(tmp_path / "session"), ease=True)
+    assert sim.process.wait(timeout=280) == 0, sim.stderr_text()[-3000:]
+    summary = json.loads(sim.lines[-1])
+    assert summary["frames"] > 0 and summary["fps"] > 0
+    assert summary["camera_frames"] >= summary["frames"]
+    assert set(summary["latency_ms"]) == {"p50", "p99"} and summary["latency_ms"]["p99"] >= \
+        summary["latency_ms"]["p50"] > 0
+    assert set(summary["events"]) == {"predicted", "ground_truth", "f1_relaxed"}
+    assert summary["events"]["ground_truth"] >= 1  # the person changes action within 10 s
+    assert 0 <= summary["events"]["f1_relaxed"] <= 1 and summary["keyframes"] >= 0
+    assert set(summary["tracking"]) >= {"AR", "AL", "in_view"} and summary["tracking"]["AL"] > 0
+    assert Path(summary["files"]["rrd"]).is_file() and summary["files"]["mcap"] is None

@@ -1,0 +1,74 @@
+"""Sequence replay never mixes episodes; the DQN update follows the TD target; epsilon decays."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from ease_agent.control.dqn import DqnConfig, DqnLearner, epsilon
+from ease_agent.control.replay import NO_ACTION, SequenceReplay
+
+SHAPE = (320, 7, 7)
+
+
+def fill(replay: SequenceReplay, episodes: list[int]) -> None:
+    """Episodes of the given lengths (actions), each followed by its final observation."""
+    alpha = torch.full((7, 7), 1 / 49)
+    for episode, length in enumerate(episodes):
+        features = torch.full(SHAPE, float(episode))
+        for step in range(length):
+            replay.add(features, alpha, step % 7, float(step), step == length - 1, episode)
+        replay.add(features, alpha, NO_ACTION, 0.0, False, episode)
+
+
+def test_windows_stay_inside_one_episode_and_in_order() -> None:
+    replay = SequenceReplay(capacity=100)
+    fill(replay, [5, 12, 3, 20])
+    batch = replay.sample(64, 6, np.random.default_rng(0))
+    assert batch.features.shape == (6, 64, *SHAPE) and batch.features.dtype == torch.float32
+    episodes = batch.features[:, :, 0, 0, 0]
+    assert torch.all(episodes == episodes[0])  # one episode per window
+    assert 2.0 not in episodes[0].tolist()  # 3 steps + its final observation: too short for 6
+    rewards = batch.rewards
+    inside = batch.actions[:-1] != NO_ACTION
+    assert torch.all(inside)  # only the last entry of a window may be a final observation
+    assert torch.all((rewards[1:-1] - rewards[:-2] == 1) | batch.terminal[:-2])
+
+
+def test_the_ring_overwrites_the_oldest_and_never_samples_across_the_write_head() -> None:
+    replay = SequenceReplay(capacity=16)
+    fill(replay, [10, 10, 10])  # 33 entries into 16 slots
+    assert len(replay) == 16
+    for _ in range(20):
+        batch = replay.sample(8, 5, np.random.default_rng())
+        episodes = batch.features[:, :, 0, 0, 0]
+        assert torch.all(episodes == episodes[0]) and set(episodes[0].tolist()) <= {1.0, 2.0}
+    with pytest.raises(ValueError, match="no stored episode has 30"):
+        replay.sample(1, 30, np.random.default_rng())
+
+
+def test_epsilon_is_random_in_stage_one_then_decays_to_its_floor() -> None:
+    config = DqnConfig(epsilon_decay_steps=1000)
+    assert epsilon(config, -5) == 1.0 == epsilon(config, 0)
+    assert epsilon(config, 500) == pytest.approx(0.51)
+    assert epsilon(config, 1000) == pytest.approx(0.02) == epsilon(config, 10**6)
+
+
+def test_td_updates_fit_the_bootstrapped_target() -> None:
+    """A one-state, always-rewarded task: Q of the taken action converges towards r / (1 - gamma)."""
+    config = DqnConfig(hidden=32, replay_capacity=2000, batch=16, learning_rate=3e-3, gamma=0.5, burn_in=1,
+                       unroll=3, target_sync_every=20)
+    learner = DqnLearner(config)
+    features, alpha = torch.zeros(SHAPE), torch.full((7, 7), 1 / 49)
+    for _ in range(400):
+        learner.replay.add(features, alpha, 2, 1.0, False, 0)
+    assert learner.ready()
+    losses = [learner.update().loss for _ in range(300)]
+    q, _ = learner.online(features[None, None], alpha[None, None])
+    assert q[0, 0, 2].item() == pytest.approx(2.0, abs=0.25)  # 1 / (1 - 0.5)
+    assert np.mean(losses[-20:]) < np.mean(losses[:20])
+    assert learner.updates == 300
+    # The target network follows the online one only at sync points.
+    assert all(torch.equal(a, b) for a, b in zip(learner.online.state_dict().values(),
+                                                 learner.target.state_dict().values(), strict=True))

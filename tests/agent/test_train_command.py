@@ -1,0 +1,50 @@
+"""`ease train` end to end on a tiny budget: progress, checkpoints, resume, clear errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import torch
+
+from ease_agent import checkpoint
+
+
+def train(*arguments: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "ease_cli.main", "train", *arguments], capture_output=True,
+                          text=True, timeout=400)
+
+
+def test_train_checkpoints_and_resumes(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    common = ["--variant", "hybrid", "--stage-one", "10", "--hidden", "32", "--replay", "500",
+              "--epsilon-decay", "20", "--out", str(out), "--checkpoint-every", "15", "--threads", "1"]
+    first = train("--steps", "30", *common)
+    assert first.returncode == 0, first.stderr
+    report = json.loads(first.stdout.strip().splitlines()[-1])
+    assert report["steps"] == 30 and Path(report["checkpoint"]) == out / "agent.pt"
+    assert "step/s" in first.stderr  # the progress bar
+    model = checkpoint.load(out / "agent.pt")
+    assert model.info["variant"] == "hybrid" and model.info["steps"] == 30
+    # Without --resume an existing run is not overwritten.
+    again = train("--steps", "30", *common)
+    assert again.returncode == 2 and "--resume" in again.stderr
+    resumed = train("--steps", "45", "--resume", *common)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "resuming" in resumed.stderr and json.loads(resumed.stdout.splitlines()[-1])["steps"] == 45
+    state = torch.load(out / "resume.pt", weights_only=False)
+    assert state["progress"]["step"] == 45 and state["learner"]["updates"] > 0
+
+
+def test_train_explains_bad_requests(tmp_path: Path) -> None:
+    bad = train("--scenario", "moon", "--out", str(tmp_path / "x"))
+    assert bad.returncode == 2 and "unknown scenario 'moon'" in bad.stderr
+    stage = train("--steps", "10", "--stage-one", "50", "--out", str(tmp_path / "y"))
+    assert stage.returncode == 2 and "stage one must fit" in stage.stderr
+    if not torch.cuda.is_available():
+        cuda = train("--device", "cuda", "--out", str(tmp_path / "z"))
+        assert cuda.returncode == 2 and "no CUDA device" in cuda.stderr
+    nothing = train("--steps", "10", "--stage-one", "5", "--resume", "--out", str(tmp_path / "w"))
+    assert nothing.returncode == 2 and "nothing to resume" in nothing.stderr

@@ -23,21 +23,16 @@ from common import finish
 FRAME_INTERVAL_MS = 1000 / 30
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--duration", type=float, default=30.0)
-    args = parser.parse_args()
-    duration = 8.0 if args.quick else args.duration
+def session(duration: float, threads: int) -> dict[str, object]:
     with tempfile.TemporaryDirectory() as out:
         command = [sys.executable, "-m", "ease_cli.main", "sim", "--duration", str(duration), "--json",
-                   "--out", out]
+                   "--out", out, "--threads", str(threads)]
         done = subprocess.run(command, capture_output=True, text=True, timeout=duration + 300)
     if done.returncode != 0:
         sys.exit(f"ease sim failed: {done.stderr[-2000:]}")
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     camera_frames = max(1, summary["camera_frames"])
-    record = {
+    return {
         "duration_s": duration,
         "achieved_fps": summary["fps"],
         "target_fps": 30.0,
@@ -53,7 +48,18 @@ def main() -> None:
         "met": summary["fps"] >= 29.7 and summary["skipped_frames"] <= 0.01 * camera_frames
         and summary["latency_ms"]["p99"] < FRAME_INTERVAL_MS,
     }
-    finish("agent", record, quick=args.quick, torch=torch.__version__, threads=str(torch.get_num_threads()))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--duration", type=float, default=30.0)
+    args = parser.parse_args()
+    duration = 8.0 if args.quick else args.duration
+    # One agent thread is `ease sim`'s default (the twin renders on the same two cores); two is
+    # torch's default here, measured alongside for comparison.
+    record = {f"agent_threads_{threads}": session(duration, threads) for threads in (1, 2)}
+    finish("agent", record, quick=args.quick, torch=torch.__version__)
 
 
 if __name__ == "__main__":

@@ -21,6 +21,16 @@ def check_scenario(name: str) -> None:
         raise UsageError(f"unknown scenario {name!r}; known: {', '.join(sorted(scenarios.SCENARIOS))}")
 
 
+def parse_actions(text: str) -> tuple[str, ...]:
+    """An argparse type: a comma-separated list of the people's atomic actions."""
+    from sim_twin.people import ACTIONS
+
+    names = tuple(name.strip() for name in text.split(",") if name.strip())
+    if not names or any(name not in ACTIONS for name in names):
+        raise argparse.ArgumentTypeError(f"actions are a comma-separated list of {', '.join(ACTIONS)}")
+    return names
+
+
 class UsageError(Exception):
     """A mistake the user can fix; printed without a traceback, exit status 2."""
 

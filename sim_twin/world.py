@@ -53,8 +53,9 @@ class WorldConfig:
     distractors: int | None = None
     random_textures: bool | None = None
     #: Where the target starts, as a bearing from the robot's heading (rad, positive to the
-    #: left) at the expected distance; None: straight ahead, jittered sideways.
-    target_bearing: float | None = None
+    #: left) at the expected distance, or a (low, high) range to draw it from; None: straight
+    #: ahead, jittered sideways.
+    target_bearing: float | tuple[float, float] | None = None
     #: The target's repertoire of actions; None: all. ("stop", "wave") keeps it in one place.
     target_actions: tuple[str, ...] | None = None
     #: The way the target faces at the start (rad, world frame; the robot faces 0); None: random.
@@ -103,8 +104,10 @@ class TwinWorld:
         if self.config.target_bearing is None:
             target_xy = (EXPECTED_DISTANCE_M, self.rng.uniform(-0.3, 0.3))
         else:
-            target_xy = (EXPECTED_DISTANCE_M * math.cos(self.config.target_bearing),
-                         EXPECTED_DISTANCE_M * math.sin(self.config.target_bearing))
+            bearing = self.config.target_bearing
+            if isinstance(bearing, tuple):
+                bearing = self.rng.uniform(*bearing)
+            target_xy = (EXPECTED_DISTANCE_M * math.cos(bearing), EXPECTED_DISTANCE_M * math.sin(bearing))
         heading = self.rng.uniform(-math.pi, math.pi)
         if self.config.target_heading is not None:
             heading = self.config.target_heading

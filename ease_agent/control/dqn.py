@@ -60,8 +60,10 @@ class QPolicy:
 
     @torch.no_grad()
     def act(self, features: torch.Tensor, alpha: torch.Tensor, explore: float = 0.0) -> int:
-        q, self.state = self.network(features[None, None].float(), alpha[None, None].float(), self.state)
-        self.last_q = q[0, 0]
+        device = next(self.network.parameters()).device  # the learner may sit on a GPU
+        q, self.state = self.network(features[None, None].float().to(device),
+                                     alpha[None, None].float().to(device), self.state)
+        self.last_q = q[0, 0].cpu()
         if explore > 0 and self.rng.random() < explore:
             return int(self.rng.integers(0, q.shape[-1]))
         return int(torch.argmax(self.last_q))

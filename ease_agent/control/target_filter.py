@@ -1,10 +1,11 @@
 """A constant-velocity Kalman filter (filterpy) on the focus point u_t, in image pixels.
 
-It smooths u_t from frame to frame, and when alpha is diffuse (no cell stands out: nothing
-predictable moved, or the target left the view) it stops taking measurements and predicts
-where the target went from its last velocity: the paper's "implicit memory", made explicit.
+It smooths u_t from frame to frame. A frame is not a measurement when alpha is diffuse (no cell
+stands out) or when u_t lies outside the filter's gate (it jumped: the target left the view and
+the least predictable spot is now some patch of background); then the filter predicts where the
+target went from its last velocity: the paper's "implicit memory", made explicit.
 The runtime uses that prediction to keep searching in the direction the target was last seen
-(`AgentConfig.search_when_lost`, switchable).
+(`ControllerConfig.search_when_lost`, switchable, off by default: docs/control.md says why).
 """
 
 from __future__ import annotations
@@ -24,7 +25,11 @@ class TargetFilterConfig:
     focused_peak_ratio: float = 3.0
     measurement_std_px: float = 12.0  # half a grid cell at 224 px
     acceleration_std_px: float = 400.0  # px/s^2: how fast the target's image motion may change
-    #: Frames without a focused measurement after which the target counts as lost.
+    #: A measurement further than this from the prediction (squared Mahalanobis distance; 13.8 is
+    #: the chi-square 99.9 % point for 2 dof) is an outlier, not the target: when the target
+    #: leaves the view, u_t jumps to wherever the background happens to be least predictable.
+    gate: float = 13.8
+    #: Frames without an accepted measurement after which the target counts as lost.
     lost_after: int = 6
 
 
@@ -34,7 +39,7 @@ class TargetFilter:
         self.config = config or TargetFilterConfig()
         self.kf = self._new_filter()
         self.started = False
-        self.missed = 0
+        self.missed = self.rejected = 0
 
     def _new_filter(self) -> KalmanFilter:
         c = self.config
@@ -58,6 +63,9 @@ class TargetFilter:
         focused = point is not None and alpha is not None and self.is_focused(alpha)
         if self.started:
             self.kf.predict()
+            if focused and self._distance(point) > self.config.gate:  # type: ignore[arg-type]
+                focused = False
+                self.rejected += 1
         if focused:
             assert point is not None
             if not self.started:
@@ -75,6 +83,12 @@ class TargetFilter:
         self.kf.x[1, 0] = float(np.clip(self.kf.x[1, 0], -margin_y, self.height + margin_y))
         return self.point
 
+    def _distance(self, point: tuple[float, float]) -> float:
+        """Squared Mahalanobis distance of a measurement from the predicted position."""
+        innovation = np.array(point, dtype=float) - (self.kf.H @ self.kf.x)[:, 0]
+        covariance = self.kf.H @ self.kf.P @ self.kf.H.T + self.kf.R
+        return float(innovation @ np.linalg.solve(covariance, innovation))
+
     @property
     def point(self) -> tuple[float, float]:
         return float(self.kf.x[0, 0]), float(self.kf.x[1, 0])
@@ -88,4 +102,4 @@ class TargetFilter:
         return self.started and self.missed >= self.config.lost_after
 
     def reset(self) -> None:
-        self.kf, self.started, self.missed = self._new_filter(), False, 0
+        self.kf, self.started, self.missed, self.rejected = self._new_filter(), False, 0, 0

@@ -46,6 +46,14 @@ class Perception:
         self.summariser = Summariser()
         self.frame = -1
 
+    def reset(self) -> None:
+        """Start a new stream: forget the sequence, the detector's window and the open segment;
+        keep what the models learnt."""
+        self.predictor.reset()
+        self.detector = BoundaryDetector(self.config.detector)
+        self.summariser = Summariser()
+        self.frame = -1
+
     def calibrate(self, frames: Iterable[np.ndarray]) -> int:
         """For random encoder weights: re-estimate batch-norm statistics on frames like these."""
         return self.encoder.recalibrate_batchnorm(frames)

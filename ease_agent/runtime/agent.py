@@ -1,7 +1,7 @@
 """The EASE agent on the bus: one loop, one camera frame at a time, the newest only.
 
-Per frame: perception (encoder, LSTM-Event, attention, boundaries, keyframes), the target filter,
-the LSTM-QVal policy, the command filter, then the velocity command is published (high
+Per frame: the controller (perception, the Kalman target filter, the LSTM-QVal policy and the
+search when the target is lost), the command filter, then the velocity command is published (high
 priority) before anything else. Events and keyframes follow on the bus; the Rerun log and any
 online learning are handed to worker threads and never delay a command. When no frame comes
 the loop still ticks at the frame rate, so the command filter can command a stop (stale frames),
@@ -22,9 +22,7 @@ import torch
 
 from ease_agent import checkpoint
 from ease_agent.control.command_filter import CommandFilter, CommandFilterConfig, FilterInputs
-from ease_agent.control.dqn import QPolicy
-from ease_agent.control.primitives import INDEX, Primitive
-from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
+from ease_agent.control.controller import ControllerConfig, EaseController
 from ease_agent.models import DEFAULT_CHECKPOINT
 from ease_agent.perception.pipeline import PerceptionResult
 from ease_agent.perception.publishing import PerceptionPublisher
@@ -36,7 +34,6 @@ from firmware_bridge.bus.topics import Topic
 
 log = logging.getLogger(__name__)
 
-UNIFORM = torch.full((7, 7), 1 / 49)
 STOP_REASONS = ("estop", "base_gone", "stale_frames", "cliff", "wheel_drop")
 
 
@@ -44,10 +41,7 @@ STOP_REASONS = ("estop", "base_gone", "stale_frames", "cliff", "wheel_drop")
 class AgentConfig:
     checkpoint: Path = DEFAULT_CHECKPOINT
     command_filter: CommandFilterConfig = field(default_factory=CommandFilterConfig)
-    target_filter: TargetFilterConfig = field(default_factory=TargetFilterConfig)
-    #: When the target is lost (alpha diffuse for a while), turn towards where the Kalman filter
-    #: says it went instead of following the policy: the paper's implicit memory, made explicit.
-    search_when_lost: bool = True
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
     learn_online: bool = False
     rerun: Path | None = None
     privacy: bool = True  # no camera images in the Rerun log (keyframes stay)
@@ -76,12 +70,11 @@ class EaseAgent:
         self.node, self.config = node, config
         if config.threads is not None:
             torch.set_num_threads(config.threads)
-        self.model = checkpoint.load(config.checkpoint, threads=config.threads)
-        self.perception = self.model.perception
-        self.primitives: tuple[Primitive, ...] = self.model.primitives.primitives()
-        self.policy = QPolicy(self.model.network, np.random.default_rng(0))
+        self.controller = EaseController(checkpoint.load(config.checkpoint, threads=config.threads),
+                                         config.controller)
+        self.perception = self.controller.perception
+        self._warm_up()
         self.command_filter = CommandFilter(config.command_filter)
-        self.target: TargetFilter | None = None
         self.inputs = FilterInputs()
         self.counters = AgentCounters()
         self.frames = node.subscribe(Topic.CAMERA_COLOR, newest_only=True)
@@ -104,6 +97,16 @@ class EaseAgent:
         self.holding_reason = "waiting for the first camera frame"
         self.started = time.monotonic()
 
+    def _warm_up(self, frames: int = 3) -> None:
+        """Run the models a few times before the first real frame: torch's first passes are
+        several times slower (allocations, kernel selection) and would stall the first commands."""
+        size = self.perception.config.encoder.input_size
+        blank = np.zeros((size, size, 3), dtype=np.uint8)
+        for _ in range(frames):
+            self.controller.decide(blank)
+        self.controller.reset()
+        self.perception.reset()
+
     # -- inputs -------------------------------------------------------------------------------
 
     def _refresh_inputs(self) -> None:
@@ -119,23 +122,6 @@ class EaseAgent:
             self.counters.skipped += seq - self.last_seq - 1
         self.last_seq = seq
 
-    # -- one frame --------------------------------------------------------------------------
-
-    def _decide(self, image: np.ndarray, stamp_ns: int, seq: int) -> tuple[Primitive, PerceptionResult]:
-        result = self.perception.step(image, stamp_ns)
-        height, width = image.shape[:2]
-        if self.target is None:
-            self.target = TargetFilter(width, height, self.config.target_filter)
-        focus = result.attention
-        self.target.update(focus.point if focus else None, focus.alpha if focus else None)
-        alpha = focus.alpha if focus is not None else UNIFORM
-        index = self.policy.act(result.features, alpha)
-        if self.config.search_when_lost and self.target.lost:
-            # Turn towards the side where the filter says the target went.
-            index = INDEX["turn_left"] if self.target.point[0] < width / 2 else INDEX["turn_right"]
-            self.counters.searches += 1
-        return self.primitives[index], result
-
     def step(self, timeout: float) -> None:
         """Wait up to `timeout` for the newest frame, then command the base once."""
         item = self.frames.recv(timeout=timeout)
@@ -146,7 +132,9 @@ class EaseAgent:
         if item is not None:
             self._count_frame(item.message.header.seq)
             image = item.message.to_array()
-            primitive, result = self._decide(image, item.message.header.stamp_ns, item.message.header.seq)
+            decision = self.controller.decide(image, item.message.header.stamp_ns)
+            primitive, result = decision.primitive, decision.perception
+            self.counters.searches += decision.searching
             self.inputs.last_frame_at = now
             self.action = primitive.name
             wish = (primitive.linear, primitive.angular)

@@ -20,8 +20,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="put camera images in the Rerun log too (keyframes are always there)")
     parser.add_argument("--learn-online", action="store_true",
                         help="adapt the predictor while running, off the frame path (off on the robot)")
-    parser.add_argument("--no-search", action="store_true",
-                        help="follow the policy even when the target is lost (no Kalman-guided search)")
+    parser.add_argument("--search", action="store_true",
+                        help="when the target is lost, turn where the Kalman filter says it went "
+                             "instead of following the policy (docs/control.md)")
     parser.add_argument("--stale-frame-s", type=float, default=0.3,
                         help="stop commanding motion when no frame arrived for this long")
     parser.add_argument("--threads", type=int, help="torch CPU threads")
@@ -31,13 +32,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace, bus: BusOptions) -> int:
     from ease_agent.checkpoint import CheckpointError
     from ease_agent.control.command_filter import CommandFilterConfig
+    from ease_agent.control.controller import ControllerConfig
     from ease_agent.runtime.agent import AgentConfig, EaseAgent
     from firmware_bridge.bus.node import Node
 
     if args.stale_frame_s <= 0:
         raise UsageError("--stale-frame-s must be positive")
     config = AgentConfig(checkpoint=args.checkpoint, rerun=args.rerun, privacy=not args.no_privacy,
-                         learn_online=args.learn_online, search_when_lost=not args.no_search,
+                         learn_online=args.learn_online,
+                         controller=ControllerConfig(search_when_lost=args.search),
                          command_filter=CommandFilterConfig(stale_frame_s=args.stale_frame_s),
                          threads=args.threads)
     stop = threading.Event()

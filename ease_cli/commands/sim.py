@@ -28,7 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="the same seed, the same person and room")
     parser.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT, help="agent checkpoint")
     parser.add_argument("--out", type=Path, help="folder for the session's files (default runs/sim-TIME)")
-    parser.add_argument("--threads", type=int, help="torch CPU threads of the agent")
+    parser.add_argument("--threads", type=int, default=1,
+                        help="torch CPU threads of the agent (1: the twin renders on the machine too; "
+                             "measured best on 2 cores, docs/control.md)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
 
@@ -60,7 +62,7 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
             twin.wait_ready(START_TIMEOUT_S, "the twin")
             agent_command = _python("agent", "--checkpoint", str(args.checkpoint), "--rerun", str(rrd),
                                     "--duration", str(args.duration), "--json", *bus_args)
-            if args.threads:
+            if args.threads > 0:
                 agent_command += ["--threads", str(args.threads)]
             agent = children.spawn("agent", agent_command)
             started.append(agent)

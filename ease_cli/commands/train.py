@@ -4,10 +4,20 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
-from ease_cli.options import BusOptions, UsageError, check_scenario
+from ease_cli.options import BusOptions, UsageError, check_scenario, parse_actions
+
+
+def _bearing_range(text: str) -> tuple[float, float]:
+    try:
+        low, high = (math.radians(float(part)) for part in text.split(","))
+    except ValueError:
+        message = f"a bearing range is LOW,HIGH in degrees, like -30,30, not {text!r}"
+        raise argparse.ArgumentTypeError(message) from None
+    return (low, high) if low <= high else (high, low)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +42,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--update-every", type=int, default=4, help="environment steps per learner update")
     parser.add_argument("--replay", type=int, default=50_000, help="replay buffer size")
     parser.add_argument("--threads", type=int, help="torch CPU threads")
+    curriculum = parser.add_argument_group("curriculum (simpler episodes than the scenario's own)")
+    curriculum.add_argument("--episode-steps", type=int, help="end episodes after this many steps (500)")
+    curriculum.add_argument("--target-bearing", type=_bearing_range, metavar="LOW,HIGH",
+                            help="start the target at a bearing drawn from this range (degrees)")
+    curriculum.add_argument("--target-actions", type=parse_actions, metavar="A,B",
+                            help="the target's repertoire, e.g. stop,wave (default: every action)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar (logs instead)")
+
+
+def _env_options(args: argparse.Namespace) -> dict[str, object]:
+    options: dict[str, object] = {}
+    if args.episode_steps:
+        options["max_steps"] = args.episode_steps
+    if args.target_bearing:
+        options["target_bearing"] = args.target_bearing
+    if args.target_actions:
+        options["target_actions"] = args.target_actions
+    return options
 
 
 def run(args: argparse.Namespace, bus: BusOptions) -> int:
@@ -52,11 +79,11 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         config = TrainConfig(
             variant=args.variant, scenario=args.scenario, steps=args.steps, stage_one_steps=args.stage_one,
             update_every=args.update_every, checkpoint_every=args.checkpoint_every, seed=args.seed,
-            device=args.device, dqn=DqnConfig(hidden=args.hidden, learning_rate=args.learning_rate,
-                                              gamma=args.gamma, batch=args.batch,
-                                              target_sync_every=args.target_sync,
-                                              epsilon_decay_steps=args.epsilon_decay,
-                                              replay_capacity=args.replay, seed=args.seed))
+            device=args.device, env_options=_env_options(args),
+            dqn=DqnConfig(hidden=args.hidden, learning_rate=args.learning_rate, gamma=args.gamma,
+                          batch=args.batch, target_sync_every=args.target_sync,
+                          epsilon_decay_steps=args.epsilon_decay, replay_capacity=args.replay,
+                          seed=args.seed))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     out = args.out or Path("runs") / f"train-{args.variant}-{args.scenario}"

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import threading
 from pathlib import Path
 
-from ease_cli.options import BusOptions, UsageError, check_scenario
+from ease_cli.options import BusOptions, UsageError, check_scenario, parse_actions
 from firmware_bridge.bus.node import Node
 from sim_twin import scenarios
 
@@ -17,6 +18,10 @@ def _size(text: str) -> tuple[int, int]:
     if not match or not (16 <= int(match[1]) <= 1920 and 16 <= int(match[2]) <= 1080):
         raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT like 224x224 or 640x480, not {text!r}")
     return int(match[1]), int(match[2])
+
+
+def _radians(degrees: str) -> float:
+    return math.radians(float(degrees))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,6 +34,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, help="stop after this many simulated seconds")
     parser.add_argument("--clutter-scale", type=float, help="scale the scenario's clutter")
     parser.add_argument("--distractors", type=int, help="number of distractor people")
+    parser.add_argument("--target-bearing", type=_radians, metavar="DEG",
+                        help="start the target person at this bearing (degrees, left positive)")
+    parser.add_argument("--target-heading", type=_radians, metavar="DEG",
+                        help="the way the target faces at the start (degrees; the robot faces 0)")
+    parser.add_argument("--target-actions", type=parse_actions, metavar="A,B",
+                        help="the target's repertoire, e.g. walk or stop,wave (default: every action)")
     parser.add_argument("--devices", action="store_true",
                         help="back emulated Kobuki and Dynamixel firmware with the physics, for "
                              "`ease drive --config configs/twin_devices.toml`")
@@ -46,8 +57,11 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         raise UsageError("--lockstep cannot go with --devices: the drivers run in real time")
     check_scenario(args.scenario)
     width, height = args.size
-    config = TwinConfig(world=WorldConfig(scenario=args.scenario, seed=args.seed, width=width, height=height,
-                                          clutter_scale=args.clutter_scale, distractors=args.distractors),
+    world = WorldConfig(scenario=args.scenario, seed=args.seed, width=width, height=height,
+                        clutter_scale=args.clutter_scale, distractors=args.distractors,
+                        target_bearing=args.target_bearing, target_heading=args.target_heading,
+                        target_actions=args.target_actions)
+    config = TwinConfig(world=world,
                         fps=args.fps, lockstep=args.lockstep,
                         kobuki_link=args.kobuki_link if args.devices else None,
                         dynamixel_link=args.dynamixel_link if args.devices else None)

@@ -105,3 +105,4 @@ def test_ease_sim_runs_an_episode_and_prints_the_summary(spawn, small_checkpoint
     assert 0 <= summary["events"]["f1_relaxed"] <= 1 and summary["keyframes"] >= 0
     assert set(summary["tracking"]) >= {"AR", "AL", "in_view"} and summary["tracking"]["AL"] > 0
     assert Path(summary["files"]["rrd"]).is_file() and summary["files"]["mcap"] is None
+

@@ -62,9 +62,12 @@ def test_clear_errors(tmp_path: Path) -> None:
         checkpoint.load(other)
 
 
-def test_the_shipped_checkpoint_loads() -> None:
-    from ease_agent.models import DEFAULT_CHECKPOINT
+@pytest.mark.parametrize("variant", ["ease", "hybrid", "supervised"])
+def test_the_shipped_checkpoints_load(variant: str) -> None:
+    from ease_agent.models import DEFAULT_CHECKPOINT, shipped
 
-    loaded = checkpoint.load(DEFAULT_CHECKPOINT)
-    assert loaded.info["variant"] == "ease" and loaded.info["steps"] > 0
-    assert DEFAULT_CHECKPOINT.stat().st_size < 10 * 2**20
+    path = shipped(variant)
+    loaded = checkpoint.load(path)
+    assert (loaded.info["variant"], loaded.info["scenario"]) == (variant, "room") and loaded.info["steps"] > 0
+    assert path.stat().st_size < 5 * 2**20
+    assert DEFAULT_CHECKPOINT == shipped("ease")

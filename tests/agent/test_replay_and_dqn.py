@@ -55,6 +55,7 @@ def test_epsilon_is_random_in_stage_one_then_decays_to_its_floor() -> None:
     assert epsilon(config, 1000) == pytest.approx(0.02) == epsilon(config, 10**6)
 
 
+@pytest.mark.timeout(300)
 def test_td_updates_fit_the_bootstrapped_target() -> None:
     """A one-state, always-rewarded task: Q of the taken action converges towards r / (1 - gamma)."""
     config = DqnConfig(hidden=32, replay_capacity=2000, batch=16, learning_rate=3e-3, gamma=0.5, burn_in=1,

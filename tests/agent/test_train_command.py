@@ -46,5 +46,9 @@ def test_train_explains_bad_requests(tmp_path: Path) -> None:
     if not torch.cuda.is_available():
         cuda = train("--device", "cuda", "--out", str(tmp_path / "z"))
         assert cuda.returncode == 2 and "no CUDA device" in cuda.stderr
+    bearing = train("--target-bearing", "left", "--out", str(tmp_path / "v"))
+    assert bearing.returncode == 2 and "LOW,HIGH in degrees" in bearing.stderr
+    actions = train("--target-actions", "fly", "--out", str(tmp_path / "u"))
+    assert actions.returncode == 2 and "comma-separated list of walk" in actions.stderr
     nothing = train("--steps", "10", "--stage-one", "5", "--resume", "--out", str(tmp_path / "w"))
     assert nothing.returncode == 2 and "nothing to resume" in nothing.stderr

@@ -164,3 +164,26 @@ def test_crowded_scenarios_build_for_any_seed(name: str) -> None:
         left_out.append(twin.clutter_left_out)
         twin.close()
     assert max(left_out) <= 1  # at worst one piece does not fit, and the world still builds
+
+
+def test_the_target_can_be_placed_turned_and_limited_to_some_actions() -> None:
+    world = TwinWorld(WorldConfig(scenario="room", seed=2, target_bearing=math.radians(25),
+                                  target_heading=math.pi / 2, target_actions=("walk",)))
+    try:
+        truth = world.truth()
+        assert math.degrees(truth.bearing) == pytest.approx(25, abs=3)
+        assert truth.distance == pytest.approx(2.5, abs=0.3)
+        assert {span.action.name for span in world.target.script.spans} <= {"walk", "turn_left", "turn_right"}
+        start_y = truth.target[1]
+        world.step(2.0)
+        assert world.truth().target[1] > start_y + 0.3  # it walked off to the robot's left
+    finally:
+        world.close()
+    spread = (math.radians(-30), math.radians(30))
+    ranged = [TwinWorld(WorldConfig(seed=s, target_bearing=spread)) for s in (0, 1)]
+    try:
+        bearings = [math.degrees(w.truth().bearing) for w in ranged]
+        assert all(-33 < b < 33 for b in bearings) and abs(bearings[0] - bearings[1]) > 1
+    finally:
+        for w in ranged:
+            w.close()

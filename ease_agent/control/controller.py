@@ -1,0 +1,65 @@
+"""The agent's decision for one frame, the same live on the bus and in an evaluation episode:
+perception, the Kalman target filter, the LSTM-QVal policy and, while the target is lost, the
+search towards where the filter says it went."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from ease_agent.checkpoint import AgentModel
+from ease_agent.control.dqn import QPolicy
+from ease_agent.control.primitives import INDEX, Primitive
+from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
+from ease_agent.perception.pipeline import PerceptionResult
+
+UNIFORM = torch.full((7, 7), 1 / 49)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    target_filter: TargetFilterConfig = field(default_factory=TargetFilterConfig)
+    #: When the target is lost (no accepted measurement for a while), turn towards where the
+    #: Kalman filter says it went instead of following the policy: the paper's implicit memory,
+    #: made explicit. Off by default: with this encoder the lost signal is unreliable (docs/control.md).
+    search_when_lost: bool = False
+
+
+@dataclass(frozen=True)
+class Decision:
+    action: int
+    primitive: Primitive
+    perception: PerceptionResult
+    searching: bool  # the search overrode the policy
+
+
+class EaseController:
+    def __init__(self, model: AgentModel, config: ControllerConfig | None = None, seed: int = 0) -> None:
+        self.model, self.config = model, config or ControllerConfig()
+        self.perception = model.perception
+        self.primitives = model.primitives.primitives()
+        self.policy = QPolicy(model.network, np.random.default_rng(seed))
+        self.target: TargetFilter | None = None
+
+    def reset(self) -> None:
+        """A new episode: forget the sequence, keep what was learnt."""
+        self.perception.predictor.reset()
+        self.policy.reset()
+        if self.target is not None:
+            self.target.reset()
+
+    def decide(self, image: np.ndarray, stamp_ns: int = 0) -> Decision:
+        result = self.perception.step(image, stamp_ns)
+        height, width = image.shape[:2]
+        if self.target is None:
+            self.target = TargetFilter(width, height, self.config.target_filter)
+        focus = result.attention
+        self.target.update(focus.point if focus else None, focus.alpha if focus else None)
+        action = self.policy.act(result.features, focus.alpha if focus is not None else UNIFORM)
+        searching = self.config.search_when_lost and self.target.lost
+        if searching:
+            action = INDEX["turn_left"] if self.target.point[0] < width / 2 else INDEX["turn_right"]
+        return Decision(action, self.primitives[action], result, searching)
+

@@ -81,8 +81,11 @@ def _run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    # SIGTERM ends a node the way Ctrl-C does, so it leaves the bus cleanly.
+    # SIGTERM ends a node the way Ctrl-C does, so it leaves the bus cleanly. SIGINT is set
+    # explicitly too: a process started in the background by a non-interactive shell inherits
+    # SIGINT as ignored, and Python then leaves it so; Ctrl-C and supervisors must still stop it.
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return _run(args)
     except (UsageError, ProfileError) as exc:

@@ -125,3 +125,15 @@ def test_bad_config_is_explained(tmp_path: Path, text: str, error: str) -> None:
 def test_robot_profile_is_refused_with_a_reason() -> None:
     result = ease("echo", "base/odometry", "--profile", "robot", "--timeout", "1")
     assert result.returncode == 2 and "security issue" in result.stderr
+
+
+def test_the_sim_summary_reads_as_text() -> None:
+    from ease_cli.commands.sim import _format
+
+    summary = {"frames": 91, "fps": 11.3, "skipped_frames": 137, "latency_ms": {"p50": 106.0, "p99": 198.0},
+               "events": {"predicted": 2, "ground_truth": 3, "f1_relaxed": 0.8}, "keyframes": 2,
+               "tracking": {"AR": -3.6, "AL": 265.0, "in_view": 0.8}, "files": {"rrd": "runs/x/agent.rrd"}}
+    text = _format(summary)
+    assert "91 processed at 11.3 fps" in text and "p99 198 ms" in text
+    assert "F1 (relaxed, 15-45 frames) 0.80" in text
+    assert "AR -3.6, AL 265" in text and "80 % of frames" in text and "rerun runs/x/agent.rrd" in text

@@ -35,7 +35,8 @@ class AgentModel:
     info: dict[str, Any] = field(default_factory=dict)
 
 
-def _batchnorm_buffers(perception: Perception) -> dict[str, torch.Tensor]:
+def batchnorm_buffers(perception: Perception) -> dict[str, torch.Tensor]:
+    """The encoder's batch-norm statistics: all a seeded random encoder needs besides its seed."""
     return {k: v for k, v in perception.encoder.net.state_dict().items()
             if "running_" in k or "num_batches_tracked" in k}
 
@@ -57,7 +58,7 @@ def save(path: Path, model: AgentModel, compact: bool = False) -> None:
     payload = {
         "format": FORMAT,
         "encoder": {"weights": encoder.weights, "seed": encoder.seed, "input_size": encoder.input_size,
-                    "batchnorm": _compact(_batchnorm_buffers(model.perception), compact)},
+                    "batchnorm": _compact(batchnorm_buffers(model.perception), compact)},
         "predictor": {"config": asdict(config.predictor),
                       "state": _compact(model.perception.predictor.model.state_dict(), compact)},
         "q_network": {"actions": network.head[-1].out_features, "hidden": network.lstm.hidden_size,

@@ -7,15 +7,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import torch
 
 from ease_agent.checkpoint import AgentModel
 from ease_agent.control.dqn import QPolicy
 from ease_agent.control.primitives import INDEX, Primitive
 from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
 from ease_agent.perception.pipeline import PerceptionResult
-
-UNIFORM = torch.full((7, 7), 1 / 49)
 
 
 @dataclass(frozen=True)
@@ -37,7 +34,7 @@ class Decision:
 
 class EaseController:
     def __init__(self, model: AgentModel, config: ControllerConfig | None = None, seed: int = 0) -> None:
-        self.model, self.config = model, config or ControllerConfig()
+        self.config = config or ControllerConfig()
         self.perception = model.perception
         self.primitives = model.primitives.primitives()
         self.policy = QPolicy(model.network, np.random.default_rng(seed))
@@ -45,7 +42,7 @@ class EaseController:
 
     def reset(self) -> None:
         """A new episode: forget the sequence, keep what was learnt."""
-        self.perception.predictor.reset()
+        self.perception.reset()
         self.policy.reset()
         if self.target is not None:
             self.target.reset()
@@ -57,7 +54,7 @@ class EaseController:
             self.target = TargetFilter(width, height, self.config.target_filter)
         focus = result.attention
         self.target.update(focus.point if focus else None, focus.alpha if focus else None)
-        action = self.policy.act(result.features, focus.alpha if focus is not None else UNIFORM)
+        action = self.policy.act(result.features, result.alpha)
         searching = self.config.search_when_lost and self.target.lost
         if searching:
             action = INDEX["turn_left"] if self.target.point[0] < width / 2 else INDEX["turn_right"]

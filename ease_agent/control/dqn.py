@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from ease_agent.control.q_network import LstmQNetwork
-from ease_agent.control.replay import NO_ACTION, SequenceReplay
+from ease_agent.control.replay import SequenceReplay
 
 LstmState = tuple[torch.Tensor, torch.Tensor]
 
@@ -106,11 +106,12 @@ class DqnLearner:
         actions = batch.actions[c.burn_in:-1].to(self.device)
         rewards = batch.rewards[c.burn_in:-1].to(self.device)
         terminal = batch.terminal[c.burn_in:-1].to(self.device)
-        valid = actions != NO_ACTION  # always true inside one episode's window; kept as a guard
-        taken = q.gather(-1, actions.clamp(min=0).unsqueeze(-1)).squeeze(-1)
+        # A final observation (NO_ACTION) can only be a window's last entry, which is not learnt
+        # from; were one inside, gather would fail on its -1 rather than learn from it silently.
+        taken = q.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
         bootstrap = next_q[1:].max(dim=-1).values
         target = rewards + c.gamma * bootstrap * (~terminal).float()
-        loss = torch.nn.functional.smooth_l1_loss(taken[valid], target[valid])
+        loss = torch.nn.functional.smooth_l1_loss(taken, target)
         self.optimiser.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.online.parameters(), c.gradient_clip)

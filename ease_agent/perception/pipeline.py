@@ -26,6 +26,10 @@ class PerceptionConfig:
     learn: bool = True
 
 
+#: Attention before the predictor has made its first prediction: no cell stands out.
+UNIFORM_ALPHA = torch.full((7, 7), 1 / 49)
+
+
 @dataclass(frozen=True)
 class PerceptionResult:
     frame: int
@@ -35,6 +39,11 @@ class PerceptionResult:
     attention: Attention | None
     boundary: Boundary | None
     keyframe: KeyframeSummary | None
+
+    @property
+    def alpha(self) -> torch.Tensor:
+        """The attention for the policy: alpha, or uniform on the first frame of a stream."""
+        return self.attention.alpha if self.attention is not None else UNIFORM_ALPHA
 
 
 class Perception:

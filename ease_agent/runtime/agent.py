@@ -13,7 +13,6 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -58,7 +57,6 @@ class AgentCounters:
     processed: int = 0
     skipped: int = 0
     latencies_ms: list[float] = field(default_factory=list)
-    actions: Counter[str] = field(default_factory=Counter)
     searches: int = 0
 
     def latency(self, quantile: float) -> float:
@@ -67,7 +65,7 @@ class AgentCounters:
 
 class EaseAgent:
     def __init__(self, node: Node, config: AgentConfig) -> None:
-        self.node, self.config = node, config
+        self.config = config
         if config.threads is not None:
             torch.set_num_threads(config.threads)
         self.controller = EaseController(checkpoint.load(config.checkpoint, threads=config.threads),
@@ -105,7 +103,6 @@ class EaseAgent:
         for _ in range(frames):
             self.controller.decide(blank)
         self.controller.reset()
-        self.perception.reset()
 
     # -- inputs -------------------------------------------------------------------------------
 
@@ -127,26 +124,26 @@ class EaseAgent:
         item = self.frames.recv(timeout=timeout)
         now = time.monotonic()
         self._refresh_inputs()
-        wish = (0.0, 0.0)
-        result = image = None
-        if item is not None:
-            self._count_frame(item.message.header.seq)
-            image = item.message.to_array()
-            decision = self.controller.decide(image, item.message.header.stamp_ns)
-            primitive, result = decision.primitive, decision.perception
-            self.counters.searches += decision.searching
-            self.inputs.last_frame_at = now
-            self.action = primitive.name
-            wish = (primitive.linear, primitive.angular)
-        command = self.command_filter.apply(*wish, self.inputs, now, self.config.tick_s)
+        if item is None:  # no frame: the filter decides how to stop (stale frames)
+            self._command(0.0, 0.0, now)
+            return
+        frame = item.message
+        self._count_frame(frame.header.seq)
+        image = frame.to_array()
+        decision = self.controller.decide(image, frame.header.stamp_ns)
+        self.counters.searches += decision.searching
+        self.inputs.last_frame_at = now
+        self.action = decision.primitive.name
+        self._command(decision.primitive.linear, decision.primitive.angular, now)
+        self.counters.latencies_ms.append((time.time_ns() - frame.header.stamp_ns) / 1e6)
+        self.counters.processed += 1
+        self._after_command(decision.perception, image, frame)
+
+    def _command(self, linear: float, angular: float, now: float) -> None:
+        command = self.command_filter.apply(linear, angular, self.inputs, now, self.config.tick_s)
         self.commands.publish(VelocityCommand(linear_x=command.linear, angular_z=command.angular,
                                               source="ease_agent"))
         self.holding_reason = ", ".join(r for r in command.reasons if r in STOP_REASONS)
-        if item is not None and result is not None and image is not None:
-            self.counters.latencies_ms.append((time.time_ns() - item.message.header.stamp_ns) / 1e6)
-            self.counters.processed += 1
-            self.counters.actions[self.action] += 1
-            self._after_command(result, image, item.message)
 
     def _after_command(self, result: PerceptionResult, image: np.ndarray, frame: RawImage) -> None:
         """Everything that may wait until the command is out."""

@@ -34,7 +34,6 @@ from ease_agent.perception.pipeline import Perception, PerceptionConfig, Percept
 from sim_twin.env import register_environments
 
 log = logging.getLogger(__name__)
-UNIFORM = torch.full((7, 7), 1 / 49)
 
 
 @dataclass(frozen=True)
@@ -116,8 +115,7 @@ class Trainer:
         torch.save({"learner": self.learner.state_dict(),
                     "predictor": self.perception.predictor.model.state_dict(),
                     "predictor_optimiser": self.perception.predictor.optimiser.state_dict(),
-                    "encoder_batchnorm": {k: v for k, v in self.perception.encoder.net.state_dict().items()
-                                          if "running_" in k or "num_batches" in k},
+                    "encoder_batchnorm": checkpoint.batchnorm_buffers(self.perception),
                     "progress": asdict(self.progress) | {"last_update": None},
                     "config": {"variant": self.config.variant, "scenario": self.config.scenario},
                     "rng": self.learner.rng.bit_generator.state}, self.out / "resume.pt")
@@ -145,8 +143,7 @@ class Trainer:
 
     def _observe(self, frame: np.ndarray) -> tuple[PerceptionResult, torch.Tensor]:
         result = self.perception.step(frame)
-        alpha = result.attention.alpha if result.attention is not None else UNIFORM
-        return result, alpha
+        return result, result.alpha
 
     def _focus(self, result: PerceptionResult) -> tuple[float, float]:
         """u_t; the image centre while perception has none yet (no intrinsic reward or penalty)."""
@@ -159,7 +156,7 @@ class Trainer:
 
     def _start_episode(self, seed: int | None) -> tuple[PerceptionResult, torch.Tensor]:
         frame, _ = self.env.reset(seed=seed)
-        self.perception.predictor.reset()
+        self.perception.reset()
         self.policy.reset()
         return self._observe(frame)
 

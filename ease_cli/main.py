@@ -9,7 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from types import ModuleType
 
-from ease_cli.commands import agent, drive, echo, sim, topics, train, twin
+from ease_cli.commands import agent, drive, echo, eval, record, replay, review, sim, topics, train, twin
 from ease_cli.options import (
     BusOptions,
     UsageError,
@@ -39,12 +39,10 @@ SUBCOMMANDS = (
     Subcommand("agent", "run the EASE agent against whatever publishes the topics", module=agent),
     Subcommand("twin", "run the pybullet digital twin alone, on the drivers' topics", module=twin),
     Subcommand("train", "learn the policy in the twin", module=train),
-    Subcommand("eval", "score policies against the paper's metrics and baselines",
-               arrives_with="the evaluation issue (#8)"),
-    Subcommand("record", "record the bus to MCAP", arrives_with="the recording issue (#9)"),
-    Subcommand("replay", "play a recording back onto the bus",
-               arrives_with="the recording issue (#9)"),
-    Subcommand("review", "open a session in Rerun", arrives_with="the recording issue (#9)"),
+    Subcommand("eval", "score policies against the paper's metrics and baselines", module=eval),
+    Subcommand("record", "record the bus to MCAP (or salvage an interrupted recording)", module=record),
+    Subcommand("replay", "play a recording back onto the bus", module=replay),
+    Subcommand("review", "open a session in Rerun (.rrd, or .mcap converted)", module=review),
     Subcommand("topics", "print the topic registry", module=topics),
     Subcommand("echo", "print the messages of one topic", module=echo),
     Subcommand("bench", "run the benchmark suite", arrives_with="the benchmarks issue (#11)"),

@@ -10,7 +10,17 @@ from pathlib import Path
 from typing import Any
 
 from firmware_bridge.bus.profiles import PROFILES, SessionProfile, profile_by_name
-from firmware_bridge.bus.topics import DEFAULT_ROBOT, validate_robot_name
+from firmware_bridge.bus.topics import DEFAULT_ROBOT, Topic, validate_robot_name
+
+
+def parse_topics(text: str) -> tuple[Topic, ...]:
+    """Comma-separated registry topic names (`camera/color,agent/events`)."""
+    names = [part.strip().strip("/") for part in text.split(",") if part.strip()]
+    unknown = [n for n in names if n not in Topic._value2member_map_]
+    if unknown or not names:
+        known = ", ".join(t.value for t in Topic)
+        raise argparse.ArgumentTypeError(f"unknown topics {unknown}; known: {known}")
+    return tuple(Topic(n) for n in names)
 
 
 def check_scenario(name: str) -> None:

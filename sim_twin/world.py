@@ -58,8 +58,10 @@ class WorldConfig:
     target_bearing: float | tuple[float, float] | None = None
     #: The target's repertoire of actions; None: all. ("stop", "wave") keeps it in one place.
     target_actions: tuple[str, ...] | None = None
-    #: The way the target faces at the start (rad, world frame; the robot faces 0); None: random.
-    target_heading: float | None = None
+    #: The way the target faces at the start (rad, world frame; the robot faces 0), or a tuple
+    #: of headings to choose one from per episode (a curriculum: (pi/2, -pi/2) walks across the
+    #: view either way); None: random.
+    target_heading: float | tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -109,7 +111,9 @@ class TwinWorld:
                 bearing = self.rng.uniform(*bearing)
             target_xy = (EXPECTED_DISTANCE_M * math.cos(bearing), EXPECTED_DISTANCE_M * math.sin(bearing))
         heading = self.rng.uniform(-math.pi, math.pi)
-        if self.config.target_heading is not None:
+        if isinstance(self.config.target_heading, tuple):
+            heading = float(self.rng.choice(self.config.target_heading))
+        elif self.config.target_heading is not None:
             heading = self.config.target_heading
         self.target = self._add_person(start=(*target_xy, heading), kinds=self.config.target_actions)
         self._occupied.append((EXPECTED_DISTANCE_M, 0.0, 1.2))

@@ -1,53 +1,130 @@
-"""Running a policy through AD-VAT episodes in the twin, lock-step, and scoring them. The same
-seeds give every policy the same rooms and the same person."""
+"""Running a policy through AD-VAT episodes in the twin, lock-step, and keeping what the metrics
+need. The same seed gives every policy the same room and the same person.
+
+Frame k of an episode is the k-th observation: frame 0 comes from `reset`, frame k + 1 from the
+k-th step. A policy sees frame k and the twin's ground truth for it (only the oracle and the
+tracker's first frame may use the truth) and chooses the action that produces frame k + 1.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 
 from ease_agent.control.controller import EaseController
 from ease_agent.evaluation.tracking import EpisodeScore, in_view_share
+from ease_agent.perception.summary import KeyframeSummary
 from sim_twin.env import EaseTrackEnv
 
-#: A policy: reset() before an episode, then an action index for each frame.
-Chooser = Callable[[np.ndarray], int]
+
+class Policy(Protocol):
+    name: str
+
+    def begin(self, frame: np.ndarray, info: dict[str, Any]) -> None:
+        """A new episode starts with this frame."""
+
+    def act(self, frame: np.ndarray, info: dict[str, Any]) -> int:
+        """The primitive's index for this frame."""
+
+
+class ControllerPolicy:
+    """A learned checkpoint through the same controller as the live agent. It keeps perception's
+    segmentation signal: L_E of every frame and the frames chosen as keyframes."""
+
+    def __init__(self, name: str, controller: EaseController) -> None:
+        self.name, self.controller = name, controller
+        self.errors: list[float | None] = []
+        self.keyframes: list[int] = []
+        self.keyframe_jpegs: list[bytes] = []
+
+    def begin(self, frame: np.ndarray, info: dict[str, Any]) -> None:
+        self.controller.reset()
+        self.errors, self.keyframes, self.keyframe_jpegs = [], [], []
+
+    def act(self, frame: np.ndarray, info: dict[str, Any]) -> int:
+        decision = self.controller.decide(frame)
+        self.errors.append(decision.perception.error)
+        self._keep(decision.perception.keyframe)
+        return decision.action
+
+    def end(self, frame: np.ndarray, info: dict[str, Any]) -> None:
+        """The episode's last frame: its L_E, and the keyframe of the segment it closes."""
+        self.act(frame, info)
+        self._keep(self.controller.perception.finish())
+
+    def _keep(self, keyframe: KeyframeSummary | None) -> None:
+        if keyframe is not None:
+            self.keyframes.append(keyframe.frame)
+            self.keyframe_jpegs.append(keyframe.jpeg)
 
 
 @dataclass(frozen=True)
-class EpisodeResult:
+class EpisodeTrace:
+    """One episode, as plain data (it crosses process boundaries)."""
+
+    policy: str
+    scenario: str
+    seed: int
     score: EpisodeScore
-    in_view: float  # share of steps with the target in view
+    rewards: list[float]  # per step
+    actions: list[int]  # per step
+    in_view: list[bool]  # per frame
+    true_actions: list[int]  # the person's action index per frame
+    robot: list[tuple[float, float, float]]  # x, y, yaw per frame
+    target: list[tuple[float, float, float]]  # x, y, yaw per frame
+    errors: list[float | None] | None = None  # L_E per frame, where the policy has one
+    keyframes: list[int] | None = None
+    keyframe_jpegs: list[bytes] | None = None
+
+    @property
+    def frames(self) -> int:
+        return len(self.true_actions)
+
+    @property
+    def in_view_share(self) -> float:
+        return in_view_share(self.in_view[1:])  # the frames the policy's actions produced
+
+    def true_boundaries(self) -> list[int]:
+        """Frames at which the person's action changes."""
+        acts = self.true_actions
+        return [k for k in range(1, len(acts)) if acts[k] != acts[k - 1]]
 
 
-def controller_policy(controller: EaseController) -> tuple[Callable[[], None], Chooser]:
-    return controller.reset, lambda frame: controller.decide(frame).action
+def run_episode(policy: Policy, env: EaseTrackEnv, seed: int) -> EpisodeTrace:
+    frame, info = env.reset(seed=seed)
+    policy.begin(frame, info)
+    rewards: list[float] = []
+    actions: list[int] = []
+    infos = [info]
+    while True:
+        action = policy.act(frame, info)
+        frame, reward, terminated, truncated, info = env.step(action)
+        rewards.append(float(reward))
+        actions.append(int(action))
+        infos.append(info)
+        if terminated or truncated:
+            break
+    if isinstance(policy, ControllerPolicy):
+        policy.end(frame, info)  # every frame has its L_E, every segment its keyframe
+    signals = policy if isinstance(policy, ControllerPolicy) else None
+    return EpisodeTrace(
+        policy=policy.name, scenario=env.scenario, seed=seed,
+        score=EpisodeScore(sum(rewards), len(rewards), bool(terminated)), rewards=rewards, actions=actions,
+        in_view=[bool(i["in_view"]) for i in infos], true_actions=[int(i["action_index"]) for i in infos],
+        robot=[tuple(map(float, i["robot"])) for i in infos],  # type: ignore[misc]
+        target=[tuple(map(float, i["target"])) for i in infos],  # type: ignore[misc]
+        errors=list(signals.errors) if signals else None,
+        keyframes=list(signals.keyframes) if signals else None,
+        keyframe_jpegs=list(signals.keyframe_jpegs) if signals else None)
 
 
-def random_policy(seed: int) -> tuple[Callable[[], None], Chooser]:
-    rng = np.random.default_rng(seed)
-    return (lambda: None), (lambda frame: int(rng.integers(0, 7)))
-
-
-def run_episodes(policy: tuple[Callable[[], None], Chooser], scenario: str, seeds: Sequence[int],
-                 **env_options: object) -> list[EpisodeResult]:
-    reset, choose = policy
-    env = EaseTrackEnv(scenario, **env_options)  # type: ignore[arg-type]
-    results = []
+def run_episodes(policy: Policy, scenario: str, seeds: Sequence[int],
+                 **env_options: Any) -> list[EpisodeTrace]:
+    env = EaseTrackEnv(scenario, **env_options)
     try:
-        for seed in seeds:
-            frame, _ = env.reset(seed=seed)
-            reset()
-            total, length, in_view = 0.0, 0, []
-            while True:
-                frame, reward, terminated, truncated, info = env.step(choose(frame))
-                total, length = total + reward, length + 1
-                in_view.append(bool(info["in_view"]))
-                if terminated or truncated:
-                    break
-            results.append(EpisodeResult(EpisodeScore(total, length, terminated), in_view_share(in_view)))
+        return [run_episode(policy, env, seed) for seed in seeds]
     finally:
         env.close()
-    return results

@@ -44,27 +44,60 @@ class SessionObserver:
         self.events += [i.message for i in iter(lambda: self._events.recv(0), None)]
         self.keyframes += sum(1 for _ in iter(lambda: self._keyframes.recv(0), None))
 
-    def summary(self, final_status_json: str, rrd: Path) -> dict[str, Any]:
+    def summary(self, final_status_json: str, rrd: Path, mcap: Path | None = None) -> dict[str, Any]:
         status = AgentStatus.decode(final_status_json.encode())
-        truths = sorted(self.truths, key=lambda t: t.frame_seq)
-        truth_boundaries = true_boundaries(truths)
-        first = truths[0].frame_seq if truths else 0
-        predicted = [e.frame_seq for e in self.events if e.frame_seq >= first]
-        episodes = split_episodes(tracking_reward(t.target_distance, t.target_bearing) for t in truths)
-        tracking = summarise(episodes) if episodes else None
-        return {
-            "frames": status.frames_processed,
-            "fps": round(status.rate_hz, 2),
-            "skipped_frames": status.frames_skipped,
-            "latency_ms": {"p50": round(status.latency_p50_ms, 1), "p99": round(status.latency_p99_ms, 1)},
-            "events": {"predicted": len(predicted), "ground_truth": len(truth_boundaries),
-                       "f1_relaxed": round(mean_over(predicted, truth_boundaries, RELAXED).f1, 3)},
-            "keyframes": self.keyframes,
-            "tracking": {"AR": round(tracking.ar_mean, 1) if tracking else 0.0,
-                         "AL": round(tracking.al_mean, 1) if tracking else 0.0,
-                         "episodes": tracking.episodes if tracking else 0,
-                         "in_view": round(in_view_share([t.target_in_view for t in truths]), 3)},
-            "camera_frames": len(truths),
-            "interventions": status.interventions or {},
-            "files": {"rrd": str(rrd), "mcap": None},
-        }
+        return session_summary(self.truths, self.events, self.keyframes, status,
+                               {"rrd": str(rrd), "mcap": str(mcap) if mcap else None})
+
+
+def session_summary(truths: list[GroundTruth], events: list[EventBoundary], keyframes: int,
+                    status: AgentStatus, files: dict[str, str | None]) -> dict[str, Any]:
+    """What `ease sim` prints: the agent's final status, its events against the true action
+    changes, and tracking by AD-VAT's rule applied to the ground truth of every camera frame."""
+    truths = sorted(truths, key=lambda t: t.frame_seq)
+    truth_boundaries = true_boundaries(truths)
+    first = truths[0].frame_seq if truths else 0
+    predicted = [e.frame_seq for e in events if e.frame_seq >= first]
+    episodes = split_episodes(tracking_reward(t.target_distance, t.target_bearing) for t in truths)
+    tracking = summarise(episodes) if episodes else None
+    return {
+        "frames": status.frames_processed,
+        "fps": round(status.rate_hz, 2),
+        "skipped_frames": status.frames_skipped,
+        "latency_ms": {"p50": round(status.latency_p50_ms, 1), "p99": round(status.latency_p99_ms, 1)},
+        "events": {"predicted": len(predicted), "ground_truth": len(truth_boundaries),
+                   "f1_relaxed": round(mean_over(predicted, truth_boundaries, RELAXED).f1, 3)},
+        "keyframes": keyframes,
+        "tracking": {"AR": round(tracking.ar_mean, 1) if tracking else 0.0,
+                     "AL": round(tracking.al_mean, 1) if tracking else 0.0,
+                     "episodes": tracking.episodes if tracking else 0,
+                     "in_view": round(in_view_share([t.target_in_view for t in truths]), 3)},
+        "camera_frames": len(truths),
+        "interventions": status.interventions or {},
+        "files": files,
+    }
+
+
+def recording_summary(path: Path) -> dict[str, Any]:
+    """The same summary from a recording of a twin session (`ease record`, or `ease sim`'s own),
+    which holds the twin's ground truth, the agent's events and keyframes and its status."""
+    from mcap.reader import make_reader
+
+    from firmware_bridge.bus.topics import spec
+
+    wanted = {Topic.SIM_GROUND_TRUTH.value, Topic.AGENT_EVENTS.value, Topic.AGENT_KEYFRAMES.value,
+              Topic.AGENT_STATUS.value}
+    found: dict[str, list[Any]] = {name: [] for name in wanted}
+    with path.open("rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            name = channel.metadata.get("topic", "")
+            if name in wanted:
+                found[name].append(spec(name).decode(message.data))
+    if not found[Topic.SIM_GROUND_TRUTH.value]:
+        raise ValueError(f"{path} holds no {Topic.SIM_GROUND_TRUTH.value}: it was not recorded from the "
+                         "twin, so there is no ground truth to score against")
+    if not found[Topic.AGENT_STATUS.value]:
+        raise ValueError(f"{path} holds no {Topic.AGENT_STATUS.value}: the agent was not running")
+    return session_summary(found[Topic.SIM_GROUND_TRUTH.value], found[Topic.AGENT_EVENTS.value],
+                           len(found[Topic.AGENT_KEYFRAMES.value]), found[Topic.AGENT_STATUS.value][-1],
+                           {"rrd": None, "mcap": str(path)})

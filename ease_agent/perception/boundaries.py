@@ -61,21 +61,24 @@ class BoundaryDetector:
             return entropy(self._errors)
         return error
 
-    def update(self, error: float) -> Boundary | None:
-        """Feed one frame's L_E; returns a boundary as soon as one is confirmed."""
-        self.frame += 1
+    def update(self, error: float, frame: int | None = None) -> Boundary | None:
+        """Feed one frame's L_E; returns a boundary as soon as one is confirmed. `frame` is the
+        stream's index of this frame (default: one after the previous), so boundaries are named in
+        the caller's frames: the first frame of a stream has no error and is never fed."""
+        self.frame = self.frame + 1 if frame is None else frame
         if self.config.kind == "mean_ratio":
             return self._mean_ratio(error)
         value = self.signal(error)
         self.last_signal = value
-        self._signal.append((self.frame, value))
         if self.config.kind == "entropy" and len(self._errors) < self.config.window:
-            return None  # the window is not full yet: H_t is not comparable
+            return None  # the window is not full yet: H_t is not comparable (it only grows)
+        self._signal.append((self.frame, value))
         if len(self._signal) < self._signal.maxlen:  # type: ignore[operator]
             return None
         centre_frame, centre_value = self._signal[self.config.lag]
-        if centre_value < max(v for _, v in self._signal) or centre_value <= 0:
-            return None
+        values = [v for _, v in self._signal]
+        if centre_value < max(values) or centre_value <= min(values) or centre_value <= 0:
+            return None  # not the window's largest, or a plateau (a flat signal has no peak)
         if centre_frame - self._last_boundary < self.config.min_segment:
             return None
         self._last_boundary = centre_frame
@@ -91,3 +94,11 @@ class BoundaryDetector:
             return None
         self._last_boundary = self.frame
         return Boundary(self.frame, error / mean)
+
+
+def detect(errors: list[float | None], config: DetectorConfig | None = None) -> list[Boundary]:
+    """Every boundary a detector finds in a whole stream of L_E, one value per frame (None where a
+    frame has no error: the first of a stream). Frame numbers are the list's indices."""
+    detector = BoundaryDetector(config)
+    found = (detector.update(error, frame) for frame, error in enumerate(errors) if error is not None)
+    return [boundary for boundary in found if boundary is not None]

@@ -63,6 +63,10 @@ class Perception:
         self.summariser = Summariser()
         self.frame = -1
 
+    def finish(self) -> KeyframeSummary | None:
+        """The stream ended: the keyframe of the segment still open (each segment has one)."""
+        return self.summariser.close_segment(self.frame + 1)
+
     def calibrate(self, frames: Iterable[np.ndarray]) -> int:
         """For random encoder weights: re-estimate batch-norm statistics on frames like these."""
         return self.encoder.recalibrate_batchnorm(frames)
@@ -75,7 +79,7 @@ class Perception:
             return PerceptionResult(self.frame, features, None, None, None, None, None)
         height, width = image.shape[:2]
         focus = attention(scored.cell_error, width, height, self.config.tau)
-        boundary = self.detector.update(scored.total_error)
+        boundary = self.detector.update(scored.total_error, self.frame)
         keyframe = self.summariser.close_segment(boundary.frame) if boundary else None
         self.summariser.observe(self.frame, stamp_ns, scored.total_error, image)
         return PerceptionResult(self.frame, features, scored.total_error, scored.cell_error, focus, boundary,

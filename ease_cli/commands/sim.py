@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int, default=1,
                         help="torch CPU threads of the agent (1: the twin renders on the machine too; "
                              "measured best on 2 cores, docs/control.md)")
+    parser.add_argument("--no-privacy", action="store_true",
+                        help="keep raw camera frames in the recording and the Rerun log "
+                             "(default: keyframes only)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
 
@@ -49,13 +52,19 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         raise UsageError(f"checkpoint {args.checkpoint} does not exist; train one with `ease train`")
     out = args.out or Path("runs") / datetime.datetime.now().strftime("sim-%Y%m%d-%H%M%S")
     out.mkdir(parents=True, exist_ok=True)
-    rrd = out / "agent.rrd"
+    rrd, mcap = out / "agent.rrd", out / "session.mcap"
+    privacy = [] if args.no_privacy else ["--privacy"]
     bus_args = children.bus_arguments(bus)
     started: list[children.Child] = []
     say = (lambda text: print(text, file=sys.stderr, flush=True)) if args.json else print
     with Node("sim", robot=bus.robot, profile=bus.session_profile(), announce=False) as node:
         observer = SessionObserver(node)
         try:
+            # The recorder first, so the session is recorded from the twin's first frame.
+            record_command = _python("record", "--out", str(mcap), "--no-progress", *privacy, *bus_args)
+            recorder = children.spawn("recorder", record_command)
+            started.append(recorder)
+            recorder.wait_ready(START_TIMEOUT_S, "the recorder")
             twin_command = _python("twin", "--scenario", args.scenario, "--seed", str(args.seed), *bus_args)
             twin = children.spawn("twin", twin_command, ready_prefix="ease twin:")
             started.append(twin)
@@ -64,6 +73,8 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
                                     "--duration", str(args.duration), "--json", *bus_args)
             if args.threads > 0:
                 agent_command += ["--threads", str(args.threads)]
+            if args.no_privacy:
+                agent_command.append("--no-privacy")
             agent = children.spawn("agent", agent_command)
             started.append(agent)
             agent.wait_ready(START_TIMEOUT_S, "the agent")
@@ -81,16 +92,17 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         finally:
             children.stop(list(reversed(started)), STOP_TIMEOUT_S, "ease sim")
     final = next((line for line in reversed(started[-1].output) if line.startswith("{")), None)
-    if len(started) < 2 or final is None:
+    if len(started) < 3 or final is None:
         problem = " / ".join(started[-1].errors[-3:]) if started else "nothing started"
         raise UsageError(f"the agent gave no final status: {problem}")
-    summary = observer.summary(final, rrd)
+    summary = observer.summary(final, rrd, mcap if mcap.is_file() else None)
     print(json.dumps(summary) if args.json else _format(summary), flush=True)
     return 0
 
 
 def _format(summary: dict[str, Any]) -> str:
     events, tracking, latency = summary["events"], summary["tracking"], summary["latency_ms"]
+    files = [path for path in (summary["files"]["rrd"], summary["files"]["mcap"]) if path]
     return "\n".join([
         f"frames     {summary['frames']} processed at {summary['fps']:.1f} fps, {summary['skipped_frames']} "
         "camera frames skipped",
@@ -100,5 +112,5 @@ def _format(summary: dict[str, Any]) -> str:
         f"keyframes  {summary['keyframes']}",
         f"tracking   AR {tracking['AR']:.1f}, AL {tracking['AL']:.0f} (AD-VAT), target in view "
         f"{100 * tracking['in_view']:.0f} % of frames",
-        f"files      {summary['files']['rrd']} (open with `rerun {summary['files']['rrd']}`)",
+        "files      " + " and ".join(files) + f" (open them with `ease review {' '.join(files)}`)",
     ])

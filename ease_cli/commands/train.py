@@ -20,6 +20,15 @@ def _bearing_range(text: str) -> tuple[float, float]:
     return (low, high) if low <= high else (high, low)
 
 
+def _headings(text: str) -> tuple[float, ...]:
+    try:
+        headings = tuple(math.radians(float(part)) for part in text.split(","))
+    except ValueError:
+        message = f"headings are degrees, comma-separated, like 90,-90, not {text!r}"
+        raise argparse.ArgumentTypeError(message) from None
+    return headings
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--variant", choices=("ease", "hybrid", "supervised"), default="ease",
                         help="reward: intrinsic, intrinsic + tracking, or tracking alone")
@@ -46,6 +55,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     curriculum.add_argument("--episode-steps", type=int, help="end episodes after this many steps (500)")
     curriculum.add_argument("--target-bearing", type=_bearing_range, metavar="LOW,HIGH",
                             help="start the target at a bearing drawn from this range (degrees)")
+    curriculum.add_argument("--target-heading", type=_headings, metavar="A,B",
+                            help="the target starts facing one of these (degrees, the robot faces 0), "
+                                 "e.g. 90,-90: walking across the view either way")
     curriculum.add_argument("--target-actions", type=parse_actions, metavar="A,B",
                             help="the target's repertoire, e.g. stop,wave (default: every action)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar (logs instead)")
@@ -59,6 +71,8 @@ def _env_options(args: argparse.Namespace) -> dict[str, object]:
         options["target_bearing"] = args.target_bearing
     if args.target_actions:
         options["target_actions"] = args.target_actions
+    if args.target_heading:
+        options["target_heading"] = args.target_heading
     return options
 
 

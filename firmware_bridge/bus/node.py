@@ -48,6 +48,7 @@ class Received(Generic[M]):
     key: str
     received_ns: int
     size: int
+    payload: bytes = b""  # the bytes as they came (the recorder stores these verbatim)
 
     @property
     def age_s(self) -> float:
@@ -140,7 +141,7 @@ class TopicSubscription(Generic[M]):
                 self._reject(exc)
                 continue
             self.received += 1
-            return Received(message, raw.key, raw.received_ns, len(raw.payload))  # type: ignore[arg-type]
+            return Received(message, raw.key, raw.received_ns, len(raw.payload), raw.payload)  # type: ignore[arg-type]
 
     def __iter__(self) -> Iterator[Received[M]]:
         while (item := self.recv()) is not None:

@@ -4,29 +4,18 @@ from __future__ import annotations
 
 import json
 import time
+from collections import Counter
 from pathlib import Path
 
 import pytest
-import torch
-from waiting import publish_for, wait_for
+from mcap.reader import make_reader
+from rrd import printed, verified
+from waiting import collect, publish_for, wait_for
 
-from ease_agent import checkpoint
-from ease_agent.control.q_network import LstmQNetwork
-from ease_agent.perception.pipeline import Perception
 from firmware_bridge.bus.messages import AgentState, EmergencyStop
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
-
-
-@pytest.fixture(scope="session")
-def small_checkpoint(tmp_path_factory: pytest.TempPathFactory, twin_frames) -> Path:  # type: ignore[no-untyped-def]
-    perception = Perception()
-    perception.calibrate(twin_frames)
-    torch.manual_seed(0)
-    path = tmp_path_factory.mktemp("agent") / "agent.pt"
-    model = checkpoint.AgentModel(perception, LstmQNetwork(hidden=64), info={"variant": "ease"})
-    checkpoint.save(path, model, compact=True)
-    return path
+from firmware_bridge.record.mcap_file import is_finished
 
 
 def drain(subscription) -> None:  # type: ignore[no-untyped-def]
@@ -36,12 +25,7 @@ def drain(subscription) -> None:  # type: ignore[no-untyped-def]
 
 def newest(subscription, seconds: float):  # type: ignore[no-untyped-def]
     """Every message that arrives within `seconds`."""
-    items, deadline = [], time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        item = subscription.recv(timeout=0.05)
-        if item is not None:
-            items.append(item.message)
-    return items
+    return collect(subscription, seconds)
 
 
 @pytest.mark.timeout(240)
@@ -104,5 +88,25 @@ def test_ease_sim_runs_an_episode_and_prints_the_summary(spawn, small_checkpoint
     assert summary["events"]["ground_truth"] >= 1  # the person changes action within 10 s
     assert 0 <= summary["events"]["f1_relaxed"] <= 1 and summary["keyframes"] >= 0
     assert set(summary["tracking"]) >= {"AR", "AL", "in_view"} and summary["tracking"]["AL"] > 0
-    assert Path(summary["files"]["rrd"]).is_file() and summary["files"]["mcap"] is None
+    rrd = Path(summary["files"]["rrd"])
+    assert verified(rrd)  # the review file loads in Rerun
+    text = printed(rrd)
+    for entity in ("curves/L_E", "curves/H_t", "camera/attention", "camera/focus", "cell_error"):
+        assert entity in text, entity
+    assert "camera/image" not in text  # privacy is the agent's default: no raw frame in the review log
+    # The session's recording: finished, the agent's output and the ground truth in it, no raw frame.
+    mcap = Path(summary["files"]["mcap"])
+    assert is_finished(mcap)
+    with mcap.open("rb") as f:
+        counts = Counter(c.metadata["topic"] for _, c, _ in make_reader(f).iter_messages())
+    assert counts["sim/ground_truth"] >= summary["camera_frames"] and counts["agent/status"] >= 1
+    assert counts["base/cmd_vel"] >= summary["frames"] and "camera/color" not in counts
+    # `ease eval` scores the recording as the live run was scored (the recording starts earlier,
+    # with the twin, so it holds more camera frames; the agent's output is the same).
+    scored = spawn("eval", "--recording", str(mcap), "--json", ease=True)
+    assert scored.process.wait(120) == 0, scored.stderr_text()
+    replayed = json.loads(scored.lines[-1])
+    assert replayed["frames"] == summary["frames"] and replayed["keyframes"] == summary["keyframes"]
+    assert replayed["events"]["predicted"] == summary["events"]["predicted"]
+    assert replayed["camera_frames"] >= summary["camera_frames"]
 

@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from rrd import printed, verified
 
 from ease_agent.perception.boundaries import DetectorConfig
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
 from ease_agent.perception.rerun_log import RerunLog
-
-RERUN = str(Path(sys.executable).parent / "rerun")
 
 
 def write_log(path: Path, frames, privacy: bool) -> None:
@@ -25,13 +22,6 @@ def write_log(path: Path, frames, privacy: bool) -> None:
     log.close()
 
 
-def printed(path: Path) -> str:
-    result = subprocess.run([RERUN, "rrd", "print", "--verbose", str(path)], capture_output=True, text=True,
-                            timeout=120)
-    assert result.returncode == 0, result.stderr
-    return result.stdout + result.stderr
-
-
 @pytest.mark.parametrize("privacy", [True, False])
 def test_the_rrd_reads_back_and_respects_privacy(tmp_path: Path, twin_frames, privacy) -> None:
     path = tmp_path / "agent.rrd"
@@ -40,5 +30,4 @@ def test_the_rrd_reads_back_and_respects_privacy(tmp_path: Path, twin_frames, pr
     for entity in ("curves/L_E", "curves/H_t", "camera/attention", "cell_error"):
         assert entity in text, entity
     assert ("camera/image" in text) is (not privacy)
-    verify = subprocess.run([RERUN, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
-    assert verify.returncode == 0, verify.stderr
+    assert verified(path)

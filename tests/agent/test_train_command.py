@@ -48,6 +48,8 @@ def test_train_explains_bad_requests(tmp_path: Path) -> None:
         assert cuda.returncode == 2 and "no CUDA device" in cuda.stderr
     bearing = train("--target-bearing", "left", "--out", str(tmp_path / "v"))
     assert bearing.returncode == 2 and "LOW,HIGH in degrees" in bearing.stderr
+    heading = train("--target-heading", "90,west", "--out", str(tmp_path / "t"))
+    assert heading.returncode == 2 and "headings are degrees" in heading.stderr
     actions = train("--target-actions", "fly", "--out", str(tmp_path / "u"))
     assert actions.returncode == 2 and "comma-separated list of walk" in actions.stderr
     nothing = train("--steps", "10", "--stage-one", "5", "--resume", "--out", str(tmp_path / "w"))

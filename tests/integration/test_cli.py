@@ -132,8 +132,10 @@ def test_the_sim_summary_reads_as_text() -> None:
 
     summary = {"frames": 91, "fps": 11.3, "skipped_frames": 137, "latency_ms": {"p50": 106.0, "p99": 198.0},
                "events": {"predicted": 2, "ground_truth": 3, "f1_relaxed": 0.8}, "keyframes": 2,
-               "tracking": {"AR": -3.6, "AL": 265.0, "in_view": 0.8}, "files": {"rrd": "runs/x/agent.rrd"}}
+               "tracking": {"AR": -3.6, "AL": 265.0, "in_view": 0.8},
+               "files": {"rrd": "runs/x/agent.rrd", "mcap": "runs/x/session.mcap"}}
     text = _format(summary)
     assert "91 processed at 11.3 fps" in text and "p99 198 ms" in text
     assert "F1 (relaxed, 15-45 frames) 0.80" in text
-    assert "AR -3.6, AL 265" in text and "80 % of frames" in text and "rerun runs/x/agent.rrd" in text
+    assert "AR -3.6, AL 265" in text and "80 % of frames" in text
+    assert "ease review runs/x/agent.rrd runs/x/session.mcap" in text

@@ -1,6 +1,7 @@
 """A bus peer run as its own process by the integration tests.
 
-    peer.py publish   --port P [--robot R] [--topics a,b] [--rate HZ] [--duration S]
+    peer.py publish   --port P [--robot R] [--topics a,b] [--rate HZ] [--duration S] [--delay S]
+                      (then prints {"sent": {topic: count}})
     peer.py subscribe --port P [--robot R] [--topics a,b] [--duration S] [--until-all]
     peer.py node      --port P --name NAME      (declares a liveliness token, then waits)
     peer.py flood     --port P [--duration S] [--close-timeout S]
@@ -36,14 +37,18 @@ def publish(node: Node, args: argparse.Namespace) -> None:
     samples = sample_messages()
     publishers = {t: node.publisher(t) for t in _topics(args.topics)}
     print("ready", flush=True)
+    time.sleep(args.delay)  # let the subscribers' declarations reach this process first
+    sent = dict.fromkeys(publishers, 0)
     deadline = time.monotonic() + args.duration
     period = 1.0 / args.rate
     next_tick = time.monotonic()
     while time.monotonic() < deadline:
         for topic, publisher in publishers.items():
             publisher.publish(samples[topic])
+            sent[topic] += 1
         next_tick += period
         time.sleep(max(0.0, next_tick - time.monotonic()))
+    print(json.dumps({"sent": {t.value: n for t, n in sent.items()}}), flush=True)
 
 
 def subscribe(node: Node, args: argparse.Namespace) -> None:
@@ -92,6 +97,7 @@ def main() -> None:
     parser.add_argument("--topics", default="all")
     parser.add_argument("--rate", type=float, default=20.0)
     parser.add_argument("--duration", type=float, default=10.0)
+    parser.add_argument("--delay", type=float, default=0.0)
     parser.add_argument("--until-all", action="store_true")
     parser.add_argument("--close-timeout", type=float, default=1.0)
     args = parser.parse_args()

@@ -22,3 +22,13 @@ def publish_for(publisher, message, seconds: float, period: float = 0.05) -> Non
     while time.monotonic() < deadline:
         publisher.publish(message)
         time.sleep(period)
+
+
+def collect(subscription, seconds: float) -> list:  # type: ignore[no-untyped-def]
+    """Every message that arrives on `subscription` within `seconds`."""
+    items, deadline = [], time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        item = subscription.recv(timeout=0.05)
+        if item is not None:
+            items.append(item.message)
+    return items

@@ -187,3 +187,16 @@ def test_the_target_can_be_placed_turned_and_limited_to_some_actions() -> None:
     finally:
         for w in ranged:
             w.close()
+
+
+def test_a_tuple_of_headings_picks_one_per_episode() -> None:
+    headings = (math.pi / 2, -math.pi / 2)
+    picked = set()
+    for seed in range(8):
+        world = TwinWorld(WorldConfig(seed=seed, target_bearing=0.0, target_heading=headings,
+                                      target_actions=("walk",)))
+        try:
+            picked.add(round(world.target.yaw, 2))
+        finally:
+            world.close()
+    assert picked == {round(h, 2) for h in headings}

@@ -1,0 +1,136 @@
+"""Policies that need no learned model, the paper's comparison rows and bounds:
+
+- `OraclePid`: a PID on the twin's true bearing and distance (the upper bound: it cannot lose
+  the person unless its actions are too coarse to follow).
+- `TrackerPid`: OpenCV's MIL tracker (the paper's "MIL+PID" row), initialised on the person's
+  true box in the first frame, then a PID on the tracked box's centre (bearing) and height
+  (distance: a box twice as tall is half as far as it was at the start).
+- `RandomPolicy`: a uniformly random primitive each step (the lower bound).
+
+All choose among the same seven primitives as the learned policies: the PID's (v, w) is turned
+into the nearest primitive, with each axis normalised by the largest primitive speed on it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+
+from ease_agent.control.primitives import PRIMITIVES, Primitive
+from ease_agent.evaluation.tracking import EXPECTED_DISTANCE_M
+from sim_twin.robot_model import D435_HFOV_DEG
+
+
+@dataclass(frozen=True)
+class PidGains:
+    kp: float
+    ki: float = 0.0
+    kd: float = 0.0
+
+
+@dataclass(frozen=True)
+class PidConfig:
+    turn: PidGains = field(default_factory=lambda: PidGains(kp=2.0, kd=0.2))  # rad/s per rad of bearing
+    advance: PidGains = field(default_factory=lambda: PidGains(kp=0.6))  # m/s per m beyond d*
+    dt: float = 1.0 / 30.0
+
+
+class Pid:
+    def __init__(self, gains: PidGains, dt: float) -> None:
+        self.gains, self.dt = gains, dt
+        self.reset()
+
+    def reset(self) -> None:
+        self._integral, self._last = 0.0, None
+
+    def __call__(self, error: float) -> float:
+        self._integral += error * self.dt
+        derivative = 0.0 if self._last is None else (error - self._last) / self.dt
+        self._last = error
+        return self.gains.kp * error + self.gains.ki * self._integral + self.gains.kd * derivative
+
+
+def nearest_primitive(linear: float, angular: float, primitives: tuple[Primitive, ...] = PRIMITIVES) -> int:
+    """The primitive closest to (linear, angular), each axis scaled by its largest primitive speed."""
+    v_max = max(abs(p.linear) for p in primitives) or 1.0
+    w_max = max(abs(p.angular) for p in primitives) or 1.0
+    distances = [math.hypot((p.linear - linear) / v_max, (p.angular - angular) / w_max) for p in primitives]
+    return int(np.argmin(distances))
+
+
+class _Steering:
+    """A PID pair from (bearing, distance) to a primitive."""
+
+    def __init__(self, config: PidConfig | None = None) -> None:
+        self.config = config or PidConfig()
+        self._turn = Pid(self.config.turn, self.config.dt)
+        self._advance = Pid(self.config.advance, self.config.dt)
+
+    def reset(self) -> None:
+        self._turn.reset()
+        self._advance.reset()
+
+    def steer(self, bearing: float, distance: float) -> int:
+        return nearest_primitive(self._advance(distance - EXPECTED_DISTANCE_M), self._turn(bearing))
+
+
+class OraclePid(_Steering):
+    name = "oracle_pid"
+
+    def begin(self, frame: np.ndarray, info: dict[str, Any]) -> None:
+        self.reset()
+
+    def act(self, frame: np.ndarray, info: dict[str, Any]) -> int:
+        return self.steer(float(info["bearing"]), float(info["distance"]))
+
+
+class TrackerPid(_Steering):
+    """MIL+PID. When the tracker reports a failure it stops until the tracker finds the box again."""
+
+    name = "mil_pid"
+
+    def __init__(self, config: PidConfig | None = None) -> None:
+        super().__init__(config)
+        self._tracker: Any = None
+        self._start_height = self._start_distance = 0.0
+        self._focal_px = 0.0
+
+    def begin(self, frame: np.ndarray, info: dict[str, Any]) -> None:
+        self.reset()
+        box = info.get("box")
+        if box is None:
+            raise ValueError("MIL+PID needs the person in view in the first frame (its box is None)")
+        x0, y0, x1, y1 = box
+        self._tracker = cv2.TrackerMIL.create()
+        self._tracker.init(_bgr(frame), (int(x0), int(y0), max(1, int(x1 - x0)), max(1, int(y1 - y0))))
+        self._start_height, self._start_distance = max(1.0, y1 - y0), float(info["distance"])
+        self._focal_px = frame.shape[1] / 2 / math.tan(math.radians(D435_HFOV_DEG) / 2)
+
+    def act(self, frame: np.ndarray, info: dict[str, Any]) -> int:
+        found, (x, y, w, h) = self._tracker.update(_bgr(frame))
+        if not found or h <= 0:
+            return nearest_primitive(0.0, 0.0)
+        bearing = math.atan2(frame.shape[1] / 2 - (x + w / 2), self._focal_px)  # left is positive
+        distance = self._start_distance * self._start_height / h
+        return self.steer(bearing, distance)
+
+
+class RandomPolicy:
+    name = "random"
+
+    def __init__(self, seed: int) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def begin(self, frame: np.ndarray, info: dict[str, Any]) -> None:
+        pass
+
+    def act(self, frame: np.ndarray, info: dict[str, Any]) -> int:
+        return int(self._rng.integers(0, len(PRIMITIVES)))
+
+
+def _bgr(frame: np.ndarray) -> np.ndarray:
+    return cv2.cvtColor(np.ascontiguousarray(frame), cv2.COLOR_RGB2BGR)

@@ -1,0 +1,38 @@
+"""The policies `ease eval` compares, by name: the three trained variants (from checkpoints) and
+the baselines that need no learned model. Light to import (the names are read by the command
+line of every `ease` subcommand); the models load only in `make_policy`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from ease_agent.models import shipped
+
+if TYPE_CHECKING:
+    from ease_agent.evaluation.episodes import Policy
+
+LEARNED = ("ease", "hybrid", "supervised")
+BASELINES = ("mil_pid", "random", "oracle_pid")
+POLICIES = LEARNED + BASELINES
+
+
+def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None,
+                threads: int | None = 1) -> Policy:
+    """The policy called `name`. Learned ones load their checkpoint (the shipped one unless
+    `checkpoints` names another); `seed` seeds whatever the policy draws at random."""
+    from ease_agent import checkpoint
+    from ease_agent.control.controller import EaseController
+    from ease_agent.evaluation.baselines import OraclePid, RandomPolicy, TrackerPid
+    from ease_agent.evaluation.episodes import ControllerPolicy
+
+    if name in LEARNED:
+        path = (checkpoints or {}).get(name) or shipped(name)
+        return ControllerPolicy(name, EaseController(checkpoint.load(path, threads=threads), seed=seed))
+    if name == "mil_pid":
+        return TrackerPid()
+    if name == "oracle_pid":
+        return OraclePid()
+    if name == "random":
+        return RandomPolicy(seed)
+    raise ValueError(f"unknown policy {name!r}; known: {', '.join(POLICIES)}")

@@ -1,0 +1,108 @@
+"""`ease eval`: score policies by the paper's protocol in the twin and write a report."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ease_cli.options import BusOptions, UsageError
+
+
+def _names(text: str) -> tuple[str, ...]:
+    names = tuple(part.strip() for part in text.split(",") if part.strip())
+    if not names:
+        raise argparse.ArgumentTypeError("give at least one name, comma-separated")
+    return names
+
+
+def _checkpoint(text: str) -> tuple[str, Path]:
+    name, sep, path = text.partition("=")
+    if not sep or not path:
+        raise argparse.ArgumentTypeError(
+            f"a checkpoint is VARIANT=PATH, like ease=runs/x/agent.pt, not {text!r}")
+    return name, Path(path)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from ease_agent.evaluation.policies import POLICIES
+
+    parser.add_argument("--policies", type=_names, default=POLICIES, metavar="A,B",
+                        help=f"comma-separated, from {', '.join(POLICIES)} (default: all)")
+    parser.add_argument("--scenarios", type=_names, default=("room",), metavar="A,B",
+                        help="comma-separated, from room, city, urban, office (default room)")
+    parser.add_argument("--episodes", type=int, default=10, help="episodes per policy and scenario")
+    parser.add_argument("--seed", type=int, default=0, help="picks the episodes; every policy gets the same")
+    parser.add_argument("--max-steps", type=int, default=500, help="episode length (AD-VAT's 500)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel episodes")
+    parser.add_argument("--checkpoint", type=_checkpoint, action="append", default=[], metavar="VARIANT=PATH",
+                        help="score this checkpoint as VARIANT instead of the shipped one")
+    parser.add_argument("--out", type=Path, help="report folder (default runs/eval-TIME)")
+    parser.add_argument("--recording", type=Path, metavar="FILE",
+                        help="score a recorded twin session (MCAP with the twin's ground truth) instead")
+    parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    parser.add_argument("--no-progress", action="store_true")
+
+
+def _score_recording(args: argparse.Namespace) -> int:
+    from ease_agent.evaluation.session import recording_summary
+    from ease_cli.commands.sim import _format
+    from firmware_bridge.record.replay import ReplayError, check_replayable
+
+    try:
+        check_replayable(args.recording)
+        summary = recording_summary(args.recording)
+    except (ReplayError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    print(json.dumps(summary) if args.json else _format(summary), flush=True)
+    return 0
+
+
+def run(args: argparse.Namespace, bus: BusOptions) -> int:
+    if args.recording is not None:
+        return _score_recording(args)
+    from ease_agent.evaluation import report
+    from ease_agent.evaluation.results import figures, group, summary
+    from ease_agent.evaluation.runner import EvalConfig, jobs, run_all
+
+    checkpoints = dict(args.checkpoint)
+    for name, path in checkpoints.items():
+        if not path.is_file():
+            raise UsageError(f"checkpoint {path} for {name} does not exist")
+    try:
+        config = EvalConfig(policies=args.policies, scenarios=args.scenarios, episodes=args.episodes,
+                            seed=args.seed, max_steps=args.max_steps, workers=args.workers,
+                            checkpoints=checkpoints)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    out = args.out or Path("runs") / time.strftime("eval-%Y%m%d-%H%M%S")
+    out.mkdir(parents=True, exist_ok=True)
+    command = shlex.join(["ease", "eval", *sys.argv[2:]]) if sys.argv[1:2] == ["eval"] else "ease eval"
+    started = time.monotonic()
+    with tqdm(total=len(jobs(config)), unit="episode", disable=args.no_progress, dynamic_ncols=True) as bar:
+        def done(trace) -> None:  # type: ignore[no-untyped-def]
+            bar.set_postfix_str(f"{trace.policy}/{trace.scenario} AR {trace.score.reward:.0f}", refresh=False)
+            bar.update()
+        traces = run_all(config, done)
+    details = {p: {s: figures(ts) for s, ts in by.items()} for p, by in group(traces).items()}
+    headline = summary(details)
+    seconds = time.monotonic() - started
+    results = report.write_results(out, config.as_dict(), headline, details, command, seconds)
+    plots = report.plots(traces, details, config.scenarios, out)
+    written = report.write_report(out, command, config.as_dict(), details, plots, seconds)
+    if args.json:
+        print(json.dumps(headline))
+    else:
+        for policy, by in headline["policies"].items():
+            for scenario, row in by.items():
+                extra = f"  F1 relaxed {row['f1_relaxed']:.2f}  IoU {row['iou']:.2f}" if "iou" in row else ""
+                print(f"{policy:>12} {scenario:<7} AR {row['AR_mean']:7.1f} ± {row['AR_std']:5.1f}  "
+                      f"AL {row['AL_mean']:5.1f}  in view {row['in_view']:.2f}{extra}")
+        print(f"results: {results}\nreport:  {written}")
+    return 0

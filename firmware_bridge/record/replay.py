@@ -1,0 +1,112 @@
+"""Playing a recording back onto the bus with its original timing (scaled by `rate`), so a
+recorded session can be run through the agent exactly as it ran live. Payloads go out verbatim,
+headers included (stamps and sequence numbers are the recording's), each checked against its
+topic's contract first."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+
+from firmware_bridge.bus.errors import InvalidMessageError
+from firmware_bridge.bus.node import Node, TopicPublisher
+from firmware_bridge.bus.topics import Topic
+from firmware_bridge.record.mcap_file import is_finished
+
+
+class ReplayError(Exception):
+    pass
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    path: Path
+    rate: float = 1.0  # 2.0 plays twice as fast
+    loop: bool = False
+    topics: tuple[Topic, ...] | None = None  # None: every recorded registry topic
+    start_s: float = 0.0  # skip this much of the recording's beginning
+
+    def __post_init__(self) -> None:
+        if not self.rate > 0:
+            raise ReplayError("--rate must be above 0")
+        if self.start_s < 0:
+            raise ReplayError("--start must be 0 or more seconds")
+
+
+@dataclass
+class ReplayStats:
+    published: int = 0
+    rejected: int = 0  # recorded payloads that break the contract now (not sent)
+    passes: int = 0
+
+
+def _messages(path: Path, topics: tuple[Topic, ...] | None) -> Iterator[tuple[Topic, int, bytes]]:
+    """(topic, log time, payload) in log-time order."""
+    wanted = None if topics is None else {t.value for t in topics}
+    with path.open("rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            name = channel.metadata.get("topic") or channel.topic.split("/", 1)[-1]
+            if name not in Topic._value2member_map_ or (wanted is not None and name not in wanted):
+                continue
+            yield Topic(name), message.log_time, message.data
+
+
+def check_replayable(path: Path) -> None:
+    if not path.is_file():
+        raise ReplayError(f"{path} does not exist")
+    if not is_finished(path):
+        raise ReplayError(f"{path} is an unfinished recording (its writer was stopped before it finished); "
+                          f"recover it first with `ease record --salvage {path}`")
+    try:
+        with path.open("rb") as f:
+            make_reader(f).get_summary()
+    except (McapError, ValueError) as exc:
+        raise ReplayError(f"{path} is not a readable MCAP file: {exc}") from None
+
+
+class Replayer:
+    def __init__(self, node: Node, config: ReplayConfig) -> None:
+        check_replayable(config.path)
+        self.node, self.config = node, config
+        self.stats = ReplayStats()
+        self._publishers: dict[Topic, TopicPublisher] = {}
+
+    def _publisher(self, topic: Topic) -> TopicPublisher:
+        if topic not in self._publishers:
+            self._publishers[topic] = self.node.publisher(topic)
+        return self._publishers[topic]
+
+    def run(self, stop: threading.Event | None = None) -> ReplayStats:
+        stop = stop or threading.Event()
+        while not stop.is_set():
+            self._one_pass(stop)
+            self.stats.passes += 1
+            if not self.config.loop:
+                break
+        return self.stats
+
+    def _one_pass(self, stop: threading.Event) -> None:
+        first_ns: int | None = None
+        started = time.monotonic()
+        skip_ns = int(self.config.start_s * 1e9)
+        for topic, log_ns, payload in _messages(self.config.path, self.config.topics):
+            if first_ns is None:
+                first_ns = log_ns
+            offset_ns = log_ns - first_ns - skip_ns
+            if offset_ns < 0:
+                continue
+            delay = started + offset_ns / 1e9 / self.config.rate - time.monotonic()
+            if delay > 0 and stop.wait(delay):
+                return
+            try:
+                self._publisher(topic).publish_payload(payload)
+            except InvalidMessageError:
+                self.stats.rejected += 1
+                continue
+            self.stats.published += 1

@@ -1,0 +1,241 @@
+"""`ease record`, `--salvage`, `ease replay` and `ease review` with real processes, real Zenoh on
+loopback and real MCAP files read back."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from rrd import printed, verified
+from samples import sample_messages
+from waiting import wait_for
+
+from firmware_bridge.bus.messages import Header
+from firmware_bridge.bus.topics import Topic, spec
+from firmware_bridge.record.mcap_file import CHUNK_BYTES, SESSION_METADATA, McapFile, is_finished
+
+pytestmark = pytest.mark.integration
+
+
+def read_back(path: Path) -> tuple[dict[str, list], dict[str, str]]:
+    """Messages per registry topic (each decoded with its topic's contract) and the session metadata."""
+    per_topic: dict[str, list] = {}
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            topic = channel.metadata["topic"]
+            registered = spec(topic)
+            assert schema is not None and schema.name == registered.schema_name
+            assert schema.encoding == registered.schema_encoding
+            assert schema.data == registered.message.schema_bytes()
+            per_topic.setdefault(topic, []).append((message, registered.decode(message.data)))
+        f.seek(0)
+        metadata = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+    return per_topic, metadata.get(SESSION_METADATA, {})
+
+
+def received_counts(stderr: str) -> dict[str, int]:
+    """The recorder's last live progress line, as counts per topic."""
+    lines = [line for line in stderr.splitlines() if " MB " in line]
+    return {m[0]: int(m[1]) for m in re.findall(r"(\w+/\w+) (\d+) \(", lines[-1])} if lines else {}
+
+
+def record_published(spawn, out: Path, *options: str,  # type: ignore[no-untyped-def]
+                     rate: float = 20) -> tuple[dict[str, int], list[str]]:
+    """`ease record` while a peer publishes every topic for 3 s: what was sent, and what the
+    recorder printed."""
+    recorder = spawn("record", "--out", str(out), *options, ease=True)
+    recorder.wait_ready(60)
+    publisher = spawn("publish", "--rate", str(rate), "--duration", "3", "--delay", "2")
+    assert publisher.process.wait(60) == 0
+    sent = json.loads(publisher.lines[-1])["sent"]
+    time.sleep(1.0)
+    assert recorder.terminate(30) == 0, recorder.stderr_text()[-2000:]
+    return sent, recorder.lines
+
+
+@pytest.mark.timeout(120)
+def test_the_recording_holds_every_published_message(spawn, tmp_path: Path) -> None:
+    out = tmp_path / "session.mcap"
+    sent, lines = record_published(spawn, out, "--json")
+    printed = json.loads(lines[-1])
+    assert is_finished(out)
+    per_topic, metadata = read_back(out)
+    assert {t: len(m) for t, m in per_topic.items()} == sent  # nothing lost, nothing extra
+    assert {t: c["messages"] for t, c in printed["topics"].items() if c["messages"]} == sent
+    samples = sample_messages()
+    for topic, messages in per_topic.items():
+        seqs = [decoded.header.seq for _, decoded in messages]
+        assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), topic  # the publisher's order
+        log_times = [m.log_time for m, _ in messages]
+        assert log_times == sorted(log_times) and all(m.publish_time > 0 for m, _ in messages)
+        assert messages[0][1].with_header(samples[Topic(topic)].header) == samples[Topic(topic)]
+    assert metadata["robot"] == "locobot" and metadata["profile"] == "local"
+    assert metadata["code_version"] and metadata["start_time"] and metadata["privacy"] == "false"
+
+
+@pytest.mark.timeout(120)
+def test_privacy_keeps_raw_frames_out_and_the_rest_in(spawn, tmp_path: Path) -> None:
+    out = tmp_path / "private.mcap"
+    record_published(spawn, out, "--privacy", rate=10)
+    per_topic, metadata = read_back(out)
+    assert "camera/color" not in per_topic and "camera/color_jpeg" not in per_topic
+    assert {"agent/keyframes", "agent/events", "base/odometry"} <= set(per_topic)
+    assert metadata["privacy"] == "true" and "camera/color" not in metadata["topics"].split(",")
+
+
+@pytest.mark.timeout(120)
+def test_rotation_splits_a_session_into_complete_files(spawn, tmp_path: Path) -> None:
+    out = tmp_path / "rotated.mcap"
+    sent, _ = record_published(spawn, out, "--max-size", "0.3")  # each topic at 20 Hz: about 1 MB/s
+    parts = [out, *sorted(tmp_path.glob("rotated-*.mcap"))]
+    assert len(parts) >= 3 and parts[0] == out and parts[1].name == "rotated-0001.mcap"
+    totals: dict[str, int] = {}
+    for index, part in enumerate(parts):
+        assert is_finished(part)
+        per_topic, metadata = read_back(part)
+        assert metadata["part"] == str(index) and metadata["robot"] == "locobot"
+        for topic, messages in per_topic.items():
+            totals[topic] = totals.get(topic, 0) + len(messages)
+    assert totals == sent  # split, not lost
+
+
+@pytest.mark.timeout(180)
+def test_a_killed_recording_is_salvaged_losing_at_most_the_open_chunk(spawn, tmp_path: Path) -> None:
+    out = tmp_path / "killed.mcap"
+    recorder = spawn("record", "--out", str(out), ease=True)
+    recorder.wait_ready(60)
+    publisher = spawn("publish", "--rate", "30", "--duration", "4", "--delay", "2")
+    assert publisher.process.wait(60) == 0
+    sent = json.loads(publisher.lines[-1])["sent"]
+    # Everything has reached the recorder (its live counts say so); then the power goes.
+    assert wait_for(lambda: received_counts(recorder.stderr_text()) == sent, timeout=20), \
+        (received_counts(recorder.stderr_text()), sent)
+    recorder.process.send_signal(signal.SIGKILL)
+    recorder.process.wait(10)
+    assert not is_finished(out)
+    with out.open("rb") as f:
+        with pytest.raises(Exception):  # noqa: B017 - an unfinished file has no summary to seek to
+            list(make_reader(f).iter_messages())
+
+    # The next recording in the same folder points at it; replaying it is refused with the way out.
+    later = spawn("record", "--out", str(tmp_path / "later.mcap"), "--duration", "1", ease=True)
+    assert later.process.wait(60) == 0
+    assert f"{out} is an unfinished recording" in later.stderr_text() and "--salvage" in later.stderr_text()
+    replay = spawn("replay", str(out), ease=True)
+    assert replay.process.wait(60) == 2 and "ease record --salvage" in replay.stderr_text()
+
+    fixed = tmp_path / "fixed.mcap"
+    salvage = spawn("record", "--salvage", str(out), "--out", str(fixed), "--json", ease=True)
+    assert salvage.process.wait(60) == 0, salvage.stderr_text()
+    report = json.loads(salvage.lines[-1])
+    per_topic, metadata = read_back(fixed)
+    assert report["messages"] == sum(len(m) for m in per_topic.values())
+    assert metadata["robot"] == "locobot"  # the session's metadata survives
+    samples = sample_messages()
+    lost_bytes = sum((sent[t] - len(per_topic.get(t, []))) * len(spec(t).encode(samples[Topic(t)]))
+                     for t in sent)
+    largest = max(len(spec(t).encode(samples[Topic(t)])) for t in sent)
+    kept = {t: len(m) for t, m in per_topic.items()}
+    assert 0 <= lost_bytes <= CHUNK_BYTES + largest, (lost_bytes, kept, sent)
+
+
+def test_bad_requests_are_explained(spawn, tmp_path: Path) -> None:
+    cases = [
+        (("replay", str(tmp_path / "none.mcap")), "does not exist"),
+        (("record", "--salvage", str(tmp_path / "none.mcap")), "does not exist"),
+        (("record", "--out", str(tmp_path / "x.txt")), "is an .mcap file"),
+        (("record", "--topics", "camera/colour"), "unknown topics"),
+        (("review", str(tmp_path / "none.rrd")), "does not exist"),
+    ]
+    (tmp_path / "junk.mcap").write_bytes(b"not an mcap file at all")
+    cases.append((("record", "--salvage", str(tmp_path / "junk.mcap")), "not an MCAP file"))
+    for args, message in cases:
+        peer = spawn(*args, ease=True)
+        assert peer.process.wait(60) == 2, args
+        stderr = peer.stderr_text()
+        assert message in stderr and "Traceback" not in stderr, (args, stderr)
+
+
+@pytest.mark.timeout(180)
+def test_a_recording_replays_with_its_timing_and_opens_in_rerun(spawn, bus_port, tmp_path: Path) -> None:
+    out = tmp_path / "twin.mcap"
+    recorder = spawn("record", "--out", str(out), ease=True)
+    recorder.wait_ready(60)
+    twin = spawn("twin", "--scenario", "room", "--seed", "3", "--fps", "10", "--duration", "4", ease=True)
+    assert twin.process.wait(90) == 0, twin.stderr_text()[-2000:]
+    time.sleep(1.0)
+    assert recorder.terminate(30) == 0
+    recorded, _ = read_back(out)
+    frames = len(recorded["camera/color"])
+    assert frames >= 20
+    for topic, messages in recorded.items():  # every message the twin published since we heard it first
+        seqs = [decoded.header.seq for _, decoded in messages]
+        assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), topic
+
+    listener = spawn("subscribe", "--topics", "camera/color", "--duration", "30")
+    listener.wait_ready(30)
+    time.sleep(1.5)
+    started = time.monotonic()
+    replay = spawn("replay", str(out), "--topics", "camera/color", "--rate", "2", "--json", ease=True)
+    assert replay.process.wait(60) == 0, replay.stderr_text()
+    took = time.monotonic() - started
+    assert json.loads(replay.lines[-1]) == {"published": frames, "rejected": 0, "passes": 1}
+    assert wait_for(lambda: len(listener.lines) >= frames + 1, timeout=10)
+    seqs = [json.loads(line)["seq"] for line in listener.lines[1:]]
+    assert seqs == [decoded.header.seq for _, decoded in recorded["camera/color"]]  # verbatim, in order
+    span = (recorded["camera/color"][-1][0].log_time - recorded["camera/color"][0][0].log_time) / 1e9
+    assert took >= span / 2 * 0.9  # twice as fast, not as fast as possible
+
+    review = spawn("review", str(out), "--convert-only", ease=True)
+    assert review.process.wait(120) == 0, review.stderr_text()
+    rrd = Path(review.lines[-1])
+    assert rrd.suffix == ".rrd" and rrd.stat().st_size > 0
+    assert verified(rrd) and "camera/color" in printed(rrd)
+
+    web, grpc = bus_port + 1, bus_port + 2
+    viewer = spawn("review", str(rrd), "--web", "--web-port", str(web), "--grpc-port", str(grpc), ease=True)
+    viewer.wait_ready(30)
+    assert f"http://127.0.0.1:{web}" in viewer.lines[0]
+    assert wait_for(lambda: _serves(f"http://127.0.0.1:{web}/"), timeout=30)
+    assert viewer.terminate(20) is not None
+    assert wait_for(lambda: not _serves(f"http://127.0.0.1:{web}/"), timeout=20)  # the viewer went too
+
+
+def _serves(url: str) -> bool:
+    try:
+        with urllib.request.urlopen(url, timeout=2) as response:
+            return response.status == 200
+    except OSError:
+        return False
+
+
+@pytest.mark.timeout(120)
+def test_loop_replays_until_stopped(spawn, tmp_path: Path) -> None:
+    path = tmp_path / "short.mcap"
+    odometry = spec(Topic.BASE_ODOMETRY)
+    sample = sample_messages()[Topic.BASE_ODOMETRY]
+    recording = McapFile(path, {"robot": "locobot"})
+    for k in range(5):  # five messages over 0.4 s
+        payload = odometry.encode(sample.with_header(Header(stamp_ns=10 + k, seq=k)))
+        recording.write(odometry, "locobot/base/odometry", payload, log_ns=1_000_000_000 + k * 100_000_000,
+                        publish_ns=10 + k, seq=k)
+    recording.finish()
+    listener = spawn("subscribe", "--topics", "base/odometry", "--duration", "60")
+    listener.wait_ready(30)
+    time.sleep(1.5)
+    replay = spawn("replay", str(path), "--loop", "--json", ease=True)
+    assert wait_for(lambda: len(listener.lines) > 1 + 12, timeout=40)  # more than two passes came
+    assert replay.terminate(20) == 0
+    stats = json.loads(replay.lines[-1])
+    assert stats["passes"] >= 2 and stats["published"] >= 12 and stats["rejected"] == 0
+    seqs = [json.loads(line)["seq"] for line in listener.lines[1:13]]
+    assert seqs[:10] == [0, 1, 2, 3, 4, 0, 1, 2, 3, 4]

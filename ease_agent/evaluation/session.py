@@ -87,17 +87,22 @@ def recording_summary(path: Path) -> dict[str, Any]:
 
     wanted = {Topic.SIM_GROUND_TRUTH.value, Topic.AGENT_EVENTS.value, Topic.AGENT_KEYFRAMES.value,
               Topic.AGENT_STATUS.value}
-    found: dict[str, list[Any]] = {name: [] for name in wanted}
+    found: dict[str, list[tuple[int, Any]]] = {name: [] for name in wanted}
     with path.open("rb") as f:
         for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
             name = channel.metadata.get("topic", "")
             if name in wanted:
-                found[name].append(spec(name).decode(message.data))
-    if not found[Topic.SIM_GROUND_TRUTH.value]:
-        raise ValueError(f"{path} holds no {Topic.SIM_GROUND_TRUTH.value}: it was not recorded from the "
-                         "twin, so there is no ground truth to score against")
-    if not found[Topic.AGENT_STATUS.value]:
+                found[name].append((message.log_time, spec(name).decode(message.data)))
+    statuses = found[Topic.AGENT_STATUS.value]
+    if not statuses:
         raise ValueError(f"{path} holds no {Topic.AGENT_STATUS.value}: the agent was not running")
-    return session_summary(found[Topic.SIM_GROUND_TRUTH.value], found[Topic.AGENT_EVENTS.value],
-                           len(found[Topic.AGENT_KEYFRAMES.value]), found[Topic.AGENT_STATUS.value][-1],
+    # Score the frames the agent was running for, as the live observer does (the recording
+    # usually starts earlier, with the twin, and may go on after the agent stopped).
+    begin, end = statuses[0][0], statuses[-1][0]
+    truths = [m for t, m in found[Topic.SIM_GROUND_TRUTH.value] if begin <= t <= end]
+    if not truths:
+        raise ValueError(f"{path} holds no {Topic.SIM_GROUND_TRUTH.value} while the agent ran: it was not "
+                         "recorded from the twin, so there is no ground truth to score against")
+    return session_summary(truths, [m for _, m in found[Topic.AGENT_EVENTS.value]],
+                           len(found[Topic.AGENT_KEYFRAMES.value]), statuses[-1][1],
                            {"rrd": None, "mcap": str(path)})

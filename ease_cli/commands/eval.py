@@ -51,6 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _score_recording(args: argparse.Namespace) -> int:
+    from mcap.exceptions import McapError
+
     from ease_agent.evaluation.session import recording_summary
     from ease_cli.commands.sim import _format
     from firmware_bridge.record.replay import ReplayError, check_replayable
@@ -58,7 +60,7 @@ def _score_recording(args: argparse.Namespace) -> int:
     try:
         check_replayable(args.recording)
         summary = recording_summary(args.recording)
-    except (ReplayError, ValueError) as exc:
+    except (ReplayError, ValueError, McapError) as exc:
         raise UsageError(str(exc)) from None
     print(json.dumps(summary) if args.json else _format(summary), flush=True)
     return 0
@@ -68,11 +70,14 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     if args.recording is not None:
         return _score_recording(args)
     from ease_agent.evaluation import report
+    from ease_agent.evaluation.policies import LEARNED
     from ease_agent.evaluation.results import figures, group, summary
     from ease_agent.evaluation.runner import EvalConfig, jobs, run_all
 
     checkpoints = dict(args.checkpoint)
     for name, path in checkpoints.items():
+        if name not in LEARNED:
+            raise UsageError(f"--checkpoint {name}=...: checkpoints are for {', '.join(LEARNED)}")
         if not path.is_file():
             raise UsageError(f"checkpoint {path} for {name} does not exist")
     try:
@@ -89,7 +94,10 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         def done(trace) -> None:  # type: ignore[no-untyped-def]
             bar.set_postfix_str(f"{trace.policy}/{trace.scenario} AR {trace.score.reward:.0f}", refresh=False)
             bar.update()
-        traces = run_all(config, done)
+        try:
+            traces = run_all(config, done)
+        except ValueError as exc:  # a policy that cannot run an episode (MIL without a first box)
+            raise UsageError(f"an episode could not run: {exc}") from None
     details = {p: {s: figures(ts) for s, ts in by.items()} for p, by in group(traces).items()}
     headline = summary(details)
     seconds = time.monotonic() - started

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -86,22 +88,23 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
                           max_seconds=args.max_duration, **({"topics": args.topics} if args.topics else {}))
     metadata = {"robot": bus.robot, "profile": bus.profile, "config": str(args.config or ""),
                 "code_version": code_version(), "start_time": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    # Ctrl-C and SIGTERM only ask the loop to stop: an exception raised in the middle of a write
+    # would leave the writer half-updated and the file damaged yet finished-looking.
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
     with Node("recorder", robot=bus.robot, profile=bus.session_profile()) as node:
         recorder = Recorder(node, config, metadata)
         print(f"ready: recording {len(config.recorded_topics())} topics to {out}; Ctrl-C stops", flush=True)
         started = time.monotonic()
         shown = started
         deadline = None if args.duration is None else started + args.duration
-        try:
-            while deadline is None or time.monotonic() < deadline:
-                recorder.pump()
-                if not args.no_progress and time.monotonic() - shown >= 1.0:
-                    shown = time.monotonic()
-                    print(_progress(recorder, started), file=sys.stderr, flush=True)
-        except KeyboardInterrupt:
-            pass
-        finally:
-            files = recorder.finish()
+        while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
+            recorder.pump()
+            if not args.no_progress and time.monotonic() - shown >= 1.0:
+                shown = time.monotonic()
+                print(_progress(recorder, started), file=sys.stderr, flush=True)
+        files = recorder.finish()  # a second Ctrl-C or SIGTERM now only sets the event again
     counts = {t.value: {"messages": s.messages, "bytes": s.bytes, "rejected": s.rejected,
                         "dropped": s.dropped}
               for t, s in recorder.stats.items()}

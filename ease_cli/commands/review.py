@@ -32,13 +32,25 @@ def rerun_cli() -> str:
 
 
 def convert(mcap: Path) -> Path:
+    from firmware_bridge.record.mcap_file import is_finished
+
+    if not is_finished(mcap):
+        raise UsageError(f"{mcap} is an unfinished recording (its writer was stopped before it finished); "
+                         f"recover it first with `ease record --salvage {mcap}`")
     rrd = mcap.with_suffix(".rrd")
     if rrd.is_file() and rrd.stat().st_mtime >= mcap.stat().st_mtime:
         return rrd  # converted before, and the recording has not changed since
-    result = subprocess.run([rerun_cli(), "mcap", "convert", str(mcap), "-o", str(rrd)],
-                            capture_output=True, text=True, timeout=600)
+    partial = rrd.with_suffix(".rrd.part")  # renamed into place only when the conversion succeeded
+    try:
+        result = subprocess.run([rerun_cli(), "mcap", "convert", str(mcap), "-o", str(partial)],
+                                capture_output=True, text=True, timeout=600)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        partial.unlink(missing_ok=True)
+        raise UsageError(f"Rerun could not convert {mcap}: {exc}") from None
     if result.returncode != 0:
+        partial.unlink(missing_ok=True)
         raise UsageError(f"Rerun could not convert {mcap}: {result.stderr.strip()[-500:]}")
+    partial.replace(rrd)
     return rrd
 
 
@@ -69,7 +81,10 @@ def run(args: argparse.Namespace, bus: object) -> int:
         print(f"ready: opening {', '.join(map(str, opened))} in the Rerun viewer", flush=True)
     # Its own process group: `rerun` is a launcher that starts the viewer binary as a child, and
     # stopping only the launcher would leave the viewer serving.
-    viewer = subprocess.Popen(command, start_new_session=True)
+    try:
+        viewer = subprocess.Popen(command, start_new_session=True)
+    except OSError as exc:
+        raise UsageError(f"cannot start the Rerun viewer ({command[0]}): {exc}") from None
     try:
         return viewer.wait()
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the viewer goes too

@@ -85,6 +85,11 @@ class TopicPublisher:
         self._publisher.put(self.spec.encode(message))
         return message
 
+    @property
+    def matched(self) -> bool:
+        """True while at least one subscriber on the bus listens to this publisher's key."""
+        return bool(self._publisher.matching_status.matching)
+
     def publish_payload(self, payload: bytes) -> None:
         """Send already-encoded bytes after checking they decode (for replaying a recording)."""
         self.spec.decode(payload)

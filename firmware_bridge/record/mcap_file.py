@@ -74,5 +74,7 @@ class McapFile:
             self.first_ns = log_ns
 
     def finish(self) -> None:
-        self._writer.finish()
-        self._stream.close()
+        try:
+            self._writer.finish()
+        finally:
+            self._stream.close()

@@ -30,7 +30,7 @@ class ReplayConfig:
     rate: float = 1.0  # 2.0 plays twice as fast
     loop: bool = False
     topics: tuple[Topic, ...] | None = None  # None: every recorded registry topic
-    start_s: float = 0.0  # skip this much of the recording's beginning
+    start_s: float = 0.0  # skip this much, counted from the first message of the chosen topics
 
     def __post_init__(self) -> None:
         if not self.rate > 0:
@@ -85,13 +85,25 @@ class Replayer:
     def run(self, stop: threading.Event | None = None) -> ReplayStats:
         stop = stop or threading.Event()
         while not stop.is_set():
+            before = self.stats.published
             self._one_pass(stop)
+            if stop.is_set():
+                break
             self.stats.passes += 1
+            if self.stats.published == before:
+                raise ReplayError(f"nothing to replay in {self.config.path}: no message of the chosen topics "
+                                  f"after {self.config.start_s:g} s")
             if not self.config.loop:
                 break
         return self.stats
 
     def _one_pass(self, stop: threading.Event) -> None:
+        try:
+            self._play(stop)
+        except McapError as exc:
+            raise ReplayError(f"{self.config.path} is damaged: {exc}") from None
+
+    def _play(self, stop: threading.Event) -> None:
         first_ns: int | None = None
         started = time.monotonic()
         skip_ns = int(self.config.start_s * 1e9)

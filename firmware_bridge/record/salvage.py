@@ -29,35 +29,55 @@ class SalvageResult:
 def salvage(source: Path, output: Path) -> SalvageResult:
     if not source.is_file():
         raise SalvageError(f"{source} does not exist")
+    if not output.parent.is_dir():
+        raise SalvageError(f"the folder for {output} does not exist")
     if output.resolve() == source.resolve():
         raise SalvageError("write the salvaged recording to another file; the original is kept as it is")
     with source.open("rb") as f:
         if f.read(8) != b"\x89MCAP0\r\n":
             raise SalvageError(f"{source} is not an MCAP file (no MCAP magic at its start)")
-    messages, truncated = 0, False
     schemas: dict[int, int] = {}
     channels: dict[int, int] = {}
-    with source.open("rb") as f, output.open("wb") as out:
+    messages = 0
+    intact = _Intact(source)
+    with output.open("wb") as out:
         writer = Writer(out, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
         writer.start(profile="", library="ease-locobot salvage")
-        reader = NonSeekingReader(f)
-        try:
-            for metadata in _metadata(source):
-                writer.add_metadata(metadata.name, dict(metadata.metadata))
-            for schema, channel, message in reader.iter_messages(log_time_order=False):
-                if schema is not None and schema.id not in schemas:
-                    schemas[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
-                if channel.id not in channels:
-                    channels[channel.id] = writer.register_channel(
-                        channel.topic, channel.message_encoding, schemas.get(channel.schema_id, 0),
-                        dict(channel.metadata))
-                writer.add_message(channels[channel.id], log_time=message.log_time, data=message.data,
-                                   publish_time=message.publish_time, sequence=message.sequence)
-                messages += 1
-        except Exception:  # noqa: BLE001 - whatever a torn record raises (mcap, zstd, struct): it is the open chunk
-            truncated = True  # everything before it is kept
+        for metadata in _metadata(source):
+            writer.add_metadata(metadata.name, dict(metadata.metadata))
+        # Writer errors (a full disk) are not caught: only the source's torn end is expected.
+        for schema, channel, message in intact:
+            if schema is not None and schema.id not in schemas:
+                schemas[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = writer.register_channel(
+                    channel.topic, channel.message_encoding, schemas.get(channel.schema_id, 0),
+                    dict(channel.metadata))
+            writer.add_message(channels[channel.id], log_time=message.log_time, data=message.data,
+                               publish_time=message.publish_time, sequence=message.sequence)
+            messages += 1
         writer.finish()
-    return SalvageResult(source, output, messages, len(channels), truncated)
+    return SalvageResult(source, output, messages, len(channels), intact.truncated)
+
+
+class _Intact:
+    """The messages of a recording front to back, up to its first torn record."""
+
+    def __init__(self, source: Path) -> None:
+        self.source, self.truncated = source, False
+
+    def __iter__(self):  # type: ignore[no-untyped-def]
+        with self.source.open("rb") as f:
+            records = NonSeekingReader(f).iter_messages(log_time_order=False)
+            while True:
+                try:
+                    item = next(records)
+                except StopIteration:
+                    return
+                except Exception:  # noqa: BLE001 - whatever a torn record raises (mcap, zstd, struct)
+                    self.truncated = True  # the open chunk: everything before it was yielded
+                    return
+                yield item
 
 
 def _metadata(source: Path) -> list:  # type: ignore[type-arg]

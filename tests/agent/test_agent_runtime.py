@@ -101,12 +101,13 @@ def test_ease_sim_runs_an_episode_and_prints_the_summary(spawn, small_checkpoint
         counts = Counter(c.metadata["topic"] for _, c, _ in make_reader(f).iter_messages())
     assert counts["sim/ground_truth"] >= summary["camera_frames"] and counts["agent/status"] >= 1
     assert counts["base/cmd_vel"] >= summary["frames"] and "camera/color" not in counts
-    # `ease eval` scores the recording as the live run was scored (the recording starts earlier,
-    # with the twin, so it holds more camera frames; the agent's output is the same).
+    # `ease eval` scores the recording as the live run was scored: the agent's output is the same,
+    # and the camera frames are those between its first status (within a second of its start) and
+    # its last.
     scored = spawn("eval", "--recording", str(mcap), "--json", ease=True)
     assert scored.process.wait(120) == 0, scored.stderr_text()
     replayed = json.loads(scored.lines[-1])
     assert replayed["frames"] == summary["frames"] and replayed["keyframes"] == summary["keyframes"]
     assert replayed["events"]["predicted"] == summary["events"]["predicted"]
-    assert replayed["camera_frames"] >= summary["camera_frames"]
+    assert 0.8 * summary["camera_frames"] <= replayed["camera_frames"] <= 1.2 * summary["camera_frames"]
 

@@ -59,4 +59,6 @@ def test_eval_explains_bad_requests(tmp_path: Path) -> None:
     assert scenario.returncode == 2 and "moon" in scenario.stderr
     missing = ease_eval("--checkpoint", f"ease={tmp_path / 'none.pt'}", "--out", str(tmp_path / "c"))
     assert missing.returncode == 2 and "does not exist" in missing.stderr
-    assert "Traceback" not in unknown.stderr + scenario.stderr + missing.stderr
+    variant = ease_eval("--checkpoint", f"oracle_pid={tmp_path / 'none.pt'}", "--out", str(tmp_path / "d"))
+    assert variant.returncode == 2 and "checkpoints are for ease, hybrid, supervised" in variant.stderr
+    assert "Traceback" not in unknown.stderr + scenario.stderr + missing.stderr + variant.stderr

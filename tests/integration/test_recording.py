@@ -17,6 +17,7 @@ from samples import sample_messages
 from waiting import wait_for
 
 from firmware_bridge.bus.messages import Header
+from firmware_bridge.bus.qos import Congestion
 from firmware_bridge.bus.topics import Topic, spec
 from firmware_bridge.record.mcap_file import CHUNK_BYTES, SESSION_METADATA, McapFile, is_finished
 
@@ -48,17 +49,18 @@ def received_counts(stderr: str) -> dict[str, int]:
     return {m[0]: int(m[1]) for m in re.findall(r"(\w+/\w+) (\d+) \(", lines[-1])} if lines else {}
 
 
-def record_published(spawn, out: Path, *options: str,  # type: ignore[no-untyped-def]
-                     rate: float = 20) -> tuple[dict[str, int], list[str]]:
-    """`ease record` while a peer publishes every topic for 3 s: what was sent, and what the
-    recorder printed."""
+def record_published(spawn, out: Path, *options: str, rate: float = 20,  # type: ignore[no-untyped-def]
+                     stop: signal.Signals = signal.SIGTERM) -> tuple[dict[str, int], list[str]]:
+    """`ease record` while a peer publishes every topic for 3 s, then `stop` (SIGTERM, or SIGINT
+    as Ctrl-C sends): what was sent, and what the recorder printed."""
     recorder = spawn("record", "--out", str(out), *options, ease=True)
     recorder.wait_ready(60)
     publisher = spawn("publish", "--rate", str(rate), "--duration", "3", "--delay", "2")
     assert publisher.process.wait(60) == 0
     sent = json.loads(publisher.lines[-1])["sent"]
     time.sleep(1.0)
-    assert recorder.terminate(30) == 0, recorder.stderr_text()[-2000:]
+    recorder.process.send_signal(stop)
+    assert recorder.process.wait(30) == 0, recorder.stderr_text()[-2000:]
     return sent, recorder.lines
 
 
@@ -69,12 +71,22 @@ def test_the_recording_holds_every_published_message(spawn, tmp_path: Path) -> N
     printed = json.loads(lines[-1])
     assert is_finished(out)
     per_topic, metadata = read_back(out)
-    assert {t: len(m) for t, m in per_topic.items()} == sent  # nothing lost, nothing extra
-    assert {t: c["messages"] for t, c in printed["topics"].items() if c["messages"]} == sent
+    recorded = {t: len(m) for t, m in per_topic.items()}
+    # The recorder wrote everything it received: the file, its own counts and no drop or reject.
+    assert {t: c["messages"] for t, c in printed["topics"].items() if c["messages"]} == recorded
+    assert all(c["dropped"] == 0 and c["rejected"] == 0 for c in printed["topics"].values())
+    # And it received what was sent. Topics with congestion control BLOCK must arrive whole; the
+    # bus may drop a DROP topic's message when the machine is starved (by design: a stale command
+    # is worse than none; seen here as 1 or 2 of 60 pan/tilt commands with both cores saturated).
+    for topic, count in sent.items():
+        if spec(topic).qos.congestion is Congestion.BLOCK:
+            assert recorded.get(topic) == count, topic
+        else:
+            assert count * 0.95 <= recorded.get(topic, 0) <= count, (topic, count, recorded.get(topic))
     samples = sample_messages()
     for topic, messages in per_topic.items():
         seqs = [decoded.header.seq for _, decoded in messages]
-        assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), topic  # the publisher's order
+        assert seqs == sorted(set(seqs)) and seqs[0] == 0, topic  # the publisher's order, from its first
         log_times = [m.log_time for m, _ in messages]
         assert log_times == sorted(log_times) and all(m.publish_time > 0 for m, _ in messages)
         assert messages[0][1].with_header(samples[Topic(topic)].header) == samples[Topic(topic)]
@@ -85,7 +97,8 @@ def test_the_recording_holds_every_published_message(spawn, tmp_path: Path) -> N
 @pytest.mark.timeout(120)
 def test_privacy_keeps_raw_frames_out_and_the_rest_in(spawn, tmp_path: Path) -> None:
     out = tmp_path / "private.mcap"
-    record_published(spawn, out, "--privacy", rate=10)
+    record_published(spawn, out, "--privacy", rate=10, stop=signal.SIGINT)  # Ctrl-C finishes it too
+    assert is_finished(out)
     per_topic, metadata = read_back(out)
     assert "camera/color" not in per_topic and "camera/color_jpeg" not in per_topic
     assert {"agent/keyframes", "agent/events", "base/odometry"} <= set(per_topic)
@@ -95,7 +108,8 @@ def test_privacy_keeps_raw_frames_out_and_the_rest_in(spawn, tmp_path: Path) -> 
 @pytest.mark.timeout(120)
 def test_rotation_splits_a_session_into_complete_files(spawn, tmp_path: Path) -> None:
     out = tmp_path / "rotated.mcap"
-    sent, _ = record_published(spawn, out, "--max-size", "0.3")  # each topic at 20 Hz: about 1 MB/s
+    _, lines = record_published(spawn, out, "--max-size", "0.3", "--json")  # 20 Hz each: about 1 MB/s
+    written = {t: c["messages"] for t, c in json.loads(lines[-1])["topics"].items() if c["messages"]}
     parts = [out, *sorted(tmp_path.glob("rotated-*.mcap"))]
     assert len(parts) >= 3 and parts[0] == out and parts[1].name == "rotated-0001.mcap"
     totals: dict[str, int] = {}
@@ -105,7 +119,7 @@ def test_rotation_splits_a_session_into_complete_files(spawn, tmp_path: Path) ->
         assert metadata["part"] == str(index) and metadata["robot"] == "locobot"
         for topic, messages in per_topic.items():
             totals[topic] = totals.get(topic, 0) + len(messages)
-    assert totals == sent  # split, not lost
+    assert totals == written  # split, not lost
 
 
 @pytest.mark.timeout(180)
@@ -116,9 +130,17 @@ def test_a_killed_recording_is_salvaged_losing_at_most_the_open_chunk(spawn, tmp
     publisher = spawn("publish", "--rate", "30", "--duration", "4", "--delay", "2")
     assert publisher.process.wait(60) == 0
     sent = json.loads(publisher.lines[-1])["sent"]
-    # Everything has reached the recorder (its live counts say so); then the power goes.
-    assert wait_for(lambda: received_counts(recorder.stderr_text()) == sent, timeout=20), \
-        (received_counts(recorder.stderr_text()), sent)
+    # Everything that will reach the recorder has (its live counts stop changing); then it dies.
+    # (Under load the bus itself may drop a camera or sensor message: those topics are DROP by
+    # design, and the loss measured here is the recorder's, counted from what it received.)
+    seen: list[dict[str, int]] = []
+    def settled() -> bool:
+        seen.append(received_counts(recorder.stderr_text()))
+        return len(seen) > 25 and bool(seen[-1]) and seen[-1] == seen[-25]  # unchanged for 2.5 s
+
+    assert wait_for(settled, timeout=30, poll=0.1)
+    received = seen[-1]
+    assert sum(received.values()) >= 0.9 * sum(sent.values()), (received, sent)
     recorder.process.send_signal(signal.SIGKILL)
     recorder.process.wait(10)
     assert not is_finished(out)
@@ -130,8 +152,9 @@ def test_a_killed_recording_is_salvaged_losing_at_most_the_open_chunk(spawn, tmp
     later = spawn("record", "--out", str(tmp_path / "later.mcap"), "--duration", "1", ease=True)
     assert later.process.wait(60) == 0
     assert f"{out} is an unfinished recording" in later.stderr_text() and "--salvage" in later.stderr_text()
-    replay = spawn("replay", str(out), ease=True)
-    assert replay.process.wait(60) == 2 and "ease record --salvage" in replay.stderr_text()
+    refusals = (spawn("replay", str(out), ease=True), spawn("review", str(out), "--convert-only", ease=True))
+    for refused in refusals:
+        assert refused.process.wait(60) == 2 and "ease record --salvage" in refused.stderr_text()
 
     fixed = tmp_path / "fixed.mcap"
     salvage = spawn("record", "--salvage", str(out), "--out", str(fixed), "--json", ease=True)
@@ -141,9 +164,9 @@ def test_a_killed_recording_is_salvaged_losing_at_most_the_open_chunk(spawn, tmp
     assert report["messages"] == sum(len(m) for m in per_topic.values())
     assert metadata["robot"] == "locobot"  # the session's metadata survives
     samples = sample_messages()
-    lost_bytes = sum((sent[t] - len(per_topic.get(t, []))) * len(spec(t).encode(samples[Topic(t)]))
-                     for t in sent)
-    largest = max(len(spec(t).encode(samples[Topic(t)])) for t in sent)
+    lost_bytes = sum((received[t] - len(per_topic.get(t, []))) * len(spec(t).encode(samples[Topic(t)]))
+                     for t in received)
+    largest = max(len(spec(t).encode(samples[Topic(t)])) for t in received)
     kept = {t: len(m) for t, m in per_topic.items()}
     assert 0 <= lost_bytes <= CHUNK_BYTES + largest, (lost_bytes, kept, sent)
 
@@ -158,6 +181,11 @@ def test_bad_requests_are_explained(spawn, tmp_path: Path) -> None:
     ]
     (tmp_path / "junk.mcap").write_bytes(b"not an mcap file at all")
     cases.append((("record", "--salvage", str(tmp_path / "junk.mcap")), "not an MCAP file"))
+    nowhere = str(tmp_path / "no" / "x.mcap")
+    cases.append((("record", "--salvage", str(tmp_path / "junk.mcap"), "--out", nowhere), "does not exist"))
+    odometry_only = tmp_path / "odometry.mcap"
+    _short_recording(odometry_only)
+    cases.append((("replay", str(odometry_only), "--topics", "camera/color", "--loop"), "nothing to replay"))
     for args, message in cases:
         peer = spawn(*args, ease=True)
         assert peer.process.wait(60) == 2, args
@@ -177,9 +205,9 @@ def test_a_recording_replays_with_its_timing_and_opens_in_rerun(spawn, bus_port,
     recorded, _ = read_back(out)
     frames = len(recorded["camera/color"])
     assert frames >= 20
-    for topic, messages in recorded.items():  # every message the twin published since we heard it first
+    for topic, messages in recorded.items():  # the twin's messages in order, (nearly) all since the first
         seqs = [decoded.header.seq for _, decoded in messages]
-        assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), topic
+        assert seqs == sorted(set(seqs)) and len(seqs) >= 0.95 * (seqs[-1] - seqs[0] + 1), topic
 
     listener = spawn("subscribe", "--topics", "camera/color", "--duration", "30")
     listener.wait_ready(30)
@@ -221,14 +249,7 @@ def _serves(url: str) -> bool:
 @pytest.mark.timeout(120)
 def test_loop_replays_until_stopped(spawn, tmp_path: Path) -> None:
     path = tmp_path / "short.mcap"
-    odometry = spec(Topic.BASE_ODOMETRY)
-    sample = sample_messages()[Topic.BASE_ODOMETRY]
-    recording = McapFile(path, {"robot": "locobot"})
-    for k in range(5):  # five messages over 0.4 s
-        payload = odometry.encode(sample.with_header(Header(stamp_ns=10 + k, seq=k)))
-        recording.write(odometry, "locobot/base/odometry", payload, log_ns=1_000_000_000 + k * 100_000_000,
-                        publish_ns=10 + k, seq=k)
-    recording.finish()
+    _short_recording(path)
     listener = spawn("subscribe", "--topics", "base/odometry", "--duration", "60")
     listener.wait_ready(30)
     time.sleep(1.5)
@@ -239,3 +260,15 @@ def test_loop_replays_until_stopped(spawn, tmp_path: Path) -> None:
     assert stats["passes"] >= 2 and stats["published"] >= 12 and stats["rejected"] == 0
     seqs = [json.loads(line)["seq"] for line in listener.lines[1:13]]
     assert seqs[:10] == [0, 1, 2, 3, 4, 0, 1, 2, 3, 4]
+
+
+def _short_recording(path: Path) -> None:
+    """Five odometry messages over 0.4 s, written by the recorder's own file writer."""
+    odometry = spec(Topic.BASE_ODOMETRY)
+    sample = sample_messages()[Topic.BASE_ODOMETRY]
+    recording = McapFile(path, {"robot": "locobot"})
+    for k in range(5):
+        payload = odometry.encode(sample.with_header(Header(stamp_ns=10 + k, seq=k)))
+        recording.write(odometry, "locobot/base/odometry", payload, log_ns=1_000_000_000 + k * 100_000_000,
+                        publish_ns=10 + k, seq=k)
+    recording.finish()

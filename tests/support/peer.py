@@ -37,7 +37,11 @@ def publish(node: Node, args: argparse.Namespace) -> None:
     samples = sample_messages()
     publishers = {t: node.publisher(t) for t in _topics(args.topics)}
     print("ready", flush=True)
-    time.sleep(args.delay)  # let the subscribers' declarations reach this process first
+    if args.delay:  # wait until every topic has its subscriber (bounded by 10 x the delay), then the delay
+        deadline = time.monotonic() + 10 * args.delay
+        while not all(p.matched for p in publishers.values()) and time.monotonic() < deadline:
+            time.sleep(0.05)
+    time.sleep(args.delay)  # and some more, for the routes to every subscriber on the mesh
     sent = dict.fromkeys(publishers, 0)
     deadline = time.monotonic() + args.duration
     period = 1.0 / args.rate

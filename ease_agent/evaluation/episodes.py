@@ -107,9 +107,9 @@ def run_episode(policy: Policy, env: EaseTrackEnv, seed: int) -> EpisodeTrace:
         infos.append(info)
         if terminated or truncated:
             break
-    if isinstance(policy, ControllerPolicy):
-        policy.end(frame, info)  # every frame has its L_E, every segment its keyframe
     signals = policy if isinstance(policy, ControllerPolicy) else None
+    if signals:
+        signals.end(frame, info)  # every frame has its L_E, every segment its keyframe
     return EpisodeTrace(
         policy=policy.name, scenario=env.scenario, seed=seed,
         score=EpisodeScore(sum(rewards), len(rewards), bool(terminated)), rewards=rewards, actions=actions,

@@ -81,18 +81,13 @@ def session_summary(truths: list[GroundTruth], events: list[EventBoundary], keyf
 def recording_summary(path: Path) -> dict[str, Any]:
     """The same summary from a recording of a twin session (`ease record`, or `ease sim`'s own),
     which holds the twin's ground truth, the agent's events and keyframes and its status."""
-    from mcap.reader import make_reader
-
     from firmware_bridge.bus.topics import spec
+    from firmware_bridge.record.mcap_file import read_messages
 
-    wanted = {Topic.SIM_GROUND_TRUTH.value, Topic.AGENT_EVENTS.value, Topic.AGENT_KEYFRAMES.value,
-              Topic.AGENT_STATUS.value}
-    found: dict[str, list[tuple[int, Any]]] = {name: [] for name in wanted}
-    with path.open("rb") as f:
-        for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
-            name = channel.metadata.get("topic", "")
-            if name in wanted:
-                found[name].append((message.log_time, spec(name).decode(message.data)))
+    wanted = (Topic.SIM_GROUND_TRUTH, Topic.AGENT_EVENTS, Topic.AGENT_KEYFRAMES, Topic.AGENT_STATUS)
+    found: dict[str, list[tuple[int, Any]]] = {topic.value: [] for topic in wanted}
+    for topic, log_ns, payload in read_messages(path, wanted):
+        found[topic.value].append((log_ns, spec(topic).decode(payload)))
     statuses = found[Topic.AGENT_STATUS.value]
     if not statuses:
         raise ValueError(f"{path} holds no {Topic.AGENT_STATUS.value}: the agent was not running")

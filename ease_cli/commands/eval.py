@@ -51,16 +51,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _score_recording(args: argparse.Namespace) -> int:
-    from mcap.exceptions import McapError
-
     from ease_agent.evaluation.session import recording_summary
     from ease_cli.commands.sim import _format
-    from firmware_bridge.record.replay import ReplayError, check_replayable
+    from firmware_bridge.record.mcap_file import RecordingError, check_readable
 
     try:
-        check_replayable(args.recording)
+        check_readable(args.recording)
         summary = recording_summary(args.recording)
-    except (ReplayError, ValueError, McapError) as exc:
+    except (RecordingError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     print(json.dumps(summary) if args.json else _format(summary), flush=True)
     return 0

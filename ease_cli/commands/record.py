@@ -51,12 +51,11 @@ def _salvage(args: argparse.Namespace) -> int:
 
 
 def _warn_unfinished(folder: Path, out: Path) -> None:
-    from firmware_bridge.record.mcap_file import is_finished
+    from firmware_bridge.record.mcap_file import is_finished, salvage_hint
 
     for path in sorted(folder.glob("*.mcap")):
         if path != out and path.stat().st_size > 0 and not is_finished(path):
-            print(f"ease record: {path} is an unfinished recording (its writer was stopped before it "
-                  f"finished); recover it with `ease record --salvage {path}`", file=sys.stderr)
+            print(f"ease record: {salvage_hint(path)}", file=sys.stderr)
 
 
 def _progress(recorder, started: float) -> str:  # type: ignore[no-untyped-def]
@@ -105,9 +104,7 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
                 shown = time.monotonic()
                 print(_progress(recorder, started), file=sys.stderr, flush=True)
         files = recorder.finish()  # a second Ctrl-C or SIGTERM now only sets the event again
-    counts = {t.value: {"messages": s.messages, "bytes": s.bytes, "rejected": s.rejected,
-                        "dropped": s.dropped}
-              for t, s in recorder.stats.items()}
+    counts = recorder.counts()
     if args.json:
         print(json.dumps({"files": [str(f) for f in files], "topics": counts}), flush=True)
     else:

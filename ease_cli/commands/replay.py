@@ -22,7 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, bus: BusOptions) -> int:
     from firmware_bridge.bus.node import Node
-    from firmware_bridge.record.replay import ReplayConfig, Replayer, ReplayError
+    from firmware_bridge.record.mcap_file import RecordingError
+    from firmware_bridge.record.replay import ReplayConfig, Replayer
 
     try:
         config = ReplayConfig(args.file, rate=args.rate, loop=args.loop, topics=args.topics,
@@ -34,7 +35,7 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
                 stats = replayer.run(threading.Event())
             except KeyboardInterrupt:
                 stats = replayer.stats
-    except ReplayError as exc:
+    except RecordingError as exc:  # ReplayError too: missing, unfinished, damaged, nothing to play
         raise UsageError(str(exc)) from None
     summary = {"published": stats.published, "rejected": stats.rejected, "passes": stats.passes}
     print(json.dumps(summary) if args.json else

@@ -32,11 +32,12 @@ def rerun_cli() -> str:
 
 
 def convert(mcap: Path) -> Path:
-    from firmware_bridge.record.mcap_file import is_finished
+    from firmware_bridge.record.mcap_file import RecordingError, check_readable
 
-    if not is_finished(mcap):
-        raise UsageError(f"{mcap} is an unfinished recording (its writer was stopped before it finished); "
-                         f"recover it first with `ease record --salvage {mcap}`")
+    try:
+        check_readable(mcap)
+    except RecordingError as exc:
+        raise UsageError(str(exc)) from None
     rrd = mcap.with_suffix(".rrd")
     if rrd.is_file() and rrd.stat().st_mtime >= mcap.stat().st_mtime:
         return rrd  # converted before, and the recording has not changed since

@@ -95,11 +95,11 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     if len(started) < 3 or final is None:
         problem = " / ".join(started[-1].errors[-3:]) if started else "nothing started"
         raise UsageError(f"the agent gave no final status: {problem}")
-    from firmware_bridge.record.mcap_file import is_finished
+    from firmware_bridge.record.mcap_file import is_finished, salvage_hint
 
     recorded = mcap.is_file() and is_finished(mcap)
     if not recorded:
-        say(f"ease sim: the recorder did not finish {mcap}; recover it with `ease record --salvage {mcap}`")
+        say(f"ease sim: {salvage_hint(mcap) if mcap.is_file() else f'the recorder wrote no {mcap}'}")
     summary = observer.summary(final, rrd, mcap if recorded else None)
     print(json.dumps(summary) if args.json else _format(summary), flush=True)
     return 0

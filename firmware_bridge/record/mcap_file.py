@@ -7,19 +7,30 @@ A file a writer finished ends with the MCAP magic; one whose writer was killed d
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Collection, Iterator
 from pathlib import Path
 from typing import BinaryIO
 
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
-from firmware_bridge.bus.topics import TopicSpec
+from firmware_bridge.bus.topics import Topic, TopicSpec
 
 MAGIC = b"\x89MCAP0\r\n"
 CHUNK_BYTES = 1 << 20
 SESSION_METADATA = "ease.session"
 #: Message encodings as MCAP names them (schema encodings are the registry's own).
 MESSAGE_ENCODING = {"json": "json", "protobuf": "protobuf"}
+
+
+class RecordingError(Exception):
+    """A recording that cannot be read as it is (missing, unfinished, damaged)."""
+
+
+def salvage_hint(path: Path) -> str:
+    return (f"{path} is an unfinished recording (its writer was stopped before it finished); "
+            f"recover it with `ease record --salvage {path}`")
 
 
 def is_finished(path: Path) -> bool:
@@ -32,12 +43,6 @@ def is_finished(path: Path) -> bool:
         return f.read() == MAGIC
 
 
-@dataclass
-class ChannelCount:
-    messages: int = 0
-    bytes: int = 0
-
-
 class McapFile:
     """Writes one file; channels are registered on a topic's first message."""
 
@@ -48,9 +53,7 @@ class McapFile:
         self._writer.start(profile="", library="ease-locobot")
         self._writer.add_metadata(SESSION_METADATA, metadata)
         self._channels: dict[str, int] = {}
-        self.counts: dict[str, ChannelCount] = {}
-        self.bytes_in = 0
-        self.first_ns: int | None = None
+        self.bytes_in = 0  # payload bytes written, for rotation by size
 
     def _channel(self, spec: TopicSpec, key: str) -> int:
         if key not in self._channels:
@@ -58,7 +61,6 @@ class McapFile:
                                                   spec.message.schema_bytes())
             self._channels[key] = self._writer.register_channel(key, MESSAGE_ENCODING[spec.encoding], schema,
                                                                 {"topic": spec.name})
-            self.counts[key] = ChannelCount()
         return self._channels[key]
 
     def write(self, spec: TopicSpec, key: str, payload: bytes, log_ns: int, publish_ns: int,
@@ -66,15 +68,37 @@ class McapFile:
         channel = self._channel(spec, key)
         self._writer.add_message(channel, log_time=log_ns, data=payload, publish_time=publish_ns,
                                  sequence=seq & 0xFFFFFFFF)
-        count = self.counts[key]
-        count.messages += 1
-        count.bytes += len(payload)
         self.bytes_in += len(payload)
-        if self.first_ns is None:
-            self.first_ns = log_ns
 
     def finish(self) -> None:
         try:
             self._writer.finish()
         finally:
             self._stream.close()
+
+
+def check_readable(path: Path) -> None:
+    """Raise RecordingError, saying what to do, unless `path` is a finished, readable MCAP file."""
+    if not path.is_file():
+        raise RecordingError(f"{path} does not exist")
+    if not is_finished(path):
+        raise RecordingError(salvage_hint(path))
+    try:
+        with path.open("rb") as f:
+            make_reader(f).get_summary()
+    except (McapError, ValueError) as exc:
+        raise RecordingError(f"{path} is not a readable MCAP file: {exc}") from None
+
+
+def read_messages(path: Path, topics: Collection[Topic] | None = None) -> Iterator[tuple[Topic, int, bytes]]:
+    """(registry topic, log time, payload) of a recording in log-time order, for `topics` or all
+    registry topics. A damaged chunk raises RecordingError."""
+    wanted = None if topics is None else {t.value for t in topics}
+    with path.open("rb") as f:
+        try:
+            for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
+                name = channel.metadata.get("topic") or channel.topic.split("/", 1)[-1]
+                if name in Topic._value2member_map_ and (wanted is None or name in wanted):
+                    yield Topic(name), message.log_time, message.data
+        except McapError as exc:
+            raise RecordingError(f"{path} is damaged: {exc}") from None

@@ -36,15 +36,13 @@ class RecordConfig:
 
 @dataclass
 class TopicStats:
-    messages: int = 0
+    messages: int = 0  # written
     bytes: int = 0
-    rejected: int = 0
-    dropped: int = 0
 
 
 class Recorder:
     def __init__(self, node: Node, config: RecordConfig, metadata: dict[str, str]) -> None:
-        self.node, self.config = node, config
+        self.config = config
         self.metadata = dict(metadata, privacy=str(config.privacy).lower(),
                              topics=",".join(t.value for t in config.recorded_topics()))
         self._subscriptions: dict[Topic, TopicSubscription] = {
@@ -85,10 +83,16 @@ class Recorder:
                 stats.messages += 1
                 stats.bytes += item.size
                 written += 1
-            stats.rejected, stats.dropped = subscription.rejected, subscription.dropped
         if not written:
             time.sleep(timeout)
         return written
+
+    def counts(self) -> dict[str, dict[str, int]]:
+        """Per topic: messages and bytes written, and those its subscription rejected (they broke
+        the contract) or dropped (its queue was full)."""
+        return {topic.value: {"messages": self.stats[topic].messages, "bytes": self.stats[topic].bytes,
+                              "rejected": subscription.rejected, "dropped": subscription.dropped}
+                for topic, subscription in self._subscriptions.items()}
 
     def _close_file(self) -> None:
         if self._file is not None:

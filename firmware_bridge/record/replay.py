@@ -7,20 +7,16 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
 
 from firmware_bridge.bus.errors import InvalidMessageError
 from firmware_bridge.bus.node import Node, TopicPublisher
 from firmware_bridge.bus.topics import Topic
-from firmware_bridge.record.mcap_file import is_finished
+from firmware_bridge.record.mcap_file import RecordingError, check_readable, read_messages
 
 
-class ReplayError(Exception):
+class ReplayError(RecordingError):
     pass
 
 
@@ -46,33 +42,9 @@ class ReplayStats:
     passes: int = 0
 
 
-def _messages(path: Path, topics: tuple[Topic, ...] | None) -> Iterator[tuple[Topic, int, bytes]]:
-    """(topic, log time, payload) in log-time order."""
-    wanted = None if topics is None else {t.value for t in topics}
-    with path.open("rb") as f:
-        for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
-            name = channel.metadata.get("topic") or channel.topic.split("/", 1)[-1]
-            if name not in Topic._value2member_map_ or (wanted is not None and name not in wanted):
-                continue
-            yield Topic(name), message.log_time, message.data
-
-
-def check_replayable(path: Path) -> None:
-    if not path.is_file():
-        raise ReplayError(f"{path} does not exist")
-    if not is_finished(path):
-        raise ReplayError(f"{path} is an unfinished recording (its writer was stopped before it finished); "
-                          f"recover it first with `ease record --salvage {path}`")
-    try:
-        with path.open("rb") as f:
-            make_reader(f).get_summary()
-    except (McapError, ValueError) as exc:
-        raise ReplayError(f"{path} is not a readable MCAP file: {exc}") from None
-
-
 class Replayer:
     def __init__(self, node: Node, config: ReplayConfig) -> None:
-        check_replayable(config.path)
+        check_readable(config.path)
         self.node, self.config = node, config
         self.stats = ReplayStats()
         self._publishers: dict[Topic, TopicPublisher] = {}
@@ -98,16 +70,10 @@ class Replayer:
         return self.stats
 
     def _one_pass(self, stop: threading.Event) -> None:
-        try:
-            self._play(stop)
-        except McapError as exc:
-            raise ReplayError(f"{self.config.path} is damaged: {exc}") from None
-
-    def _play(self, stop: threading.Event) -> None:
         first_ns: int | None = None
         started = time.monotonic()
         skip_ns = int(self.config.start_s * 1e9)
-        for topic, log_ns, payload in _messages(self.config.path, self.config.topics):
+        for topic, log_ns, payload in read_messages(self.config.path, self.config.topics):
             if first_ns is None:
                 first_ns = log_ns
             offset_ns = log_ns - first_ns - skip_ns

@@ -10,7 +10,7 @@ from pathlib import Path
 from mcap.reader import NonSeekingReader
 from mcap.writer import CompressionType, Writer
 
-from firmware_bridge.record.mcap_file import CHUNK_BYTES
+from firmware_bridge.record.mcap_file import CHUNK_BYTES, MAGIC
 
 
 class SalvageError(Exception):
@@ -34,7 +34,7 @@ def salvage(source: Path, output: Path) -> SalvageResult:
     if output.resolve() == source.resolve():
         raise SalvageError("write the salvaged recording to another file; the original is kept as it is")
     with source.open("rb") as f:
-        if f.read(8) != b"\x89MCAP0\r\n":
+        if f.read(len(MAGIC)) != MAGIC:
             raise SalvageError(f"{source} is not an MCAP file (no MCAP magic at its start)")
     schemas: dict[int, int] = {}
     channels: dict[int, int] = {}

@@ -9,17 +9,16 @@ import time
 from pathlib import Path
 
 import pytest
-from mcap.reader import make_reader
 
-from firmware_bridge.bus.topics import spec
+from firmware_bridge.bus.topics import Topic, spec
+from firmware_bridge.record.mcap_file import read_messages
 
 FPS = 4
 
 
 def messages(path: Path, topic: str) -> list:
-    with path.open("rb") as f:
-        return [(m.log_time, spec(topic).decode(m.data)) for _, c, m in make_reader(f).iter_messages()
-                if c.metadata["topic"] == topic]
+    recorded = read_messages(path, [Topic(topic)])
+    return [(log_ns, spec(topic).decode(payload)) for _, log_ns, payload in recorded]
 
 
 def run_agent(spawn, checkpoint: Path, recording: Path, source) -> dict:  # type: ignore[no-untyped-def]

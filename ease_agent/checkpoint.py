@@ -2,6 +2,10 @@
 batch-norm statistics (recalibrated in the twin for random weights), the LSTM-Event predictor,
 the LSTM-QVal network, the motion primitives and tau, plus how it was trained.
 
+A seeded random encoder is stored as its seed and batch-norm statistics; trained encoder weights
+(a state-dict file, such as the twin-pretrained encoder of `ease pretrain`) are stored whole, so
+the checkpoint stays the one file the agent needs; they load back as weights "embedded".
+
 Float tensors are stored as float16 when `compact` (the shipped checkpoint: half the size, and
 the weights' precision is far below what float16 keeps) and come back as float32.
 """
@@ -16,7 +20,7 @@ import torch
 
 from ease_agent.control.primitives import PrimitiveConfig
 from ease_agent.control.q_network import LstmQNetwork
-from ease_agent.perception.encoder import EncoderConfig
+from ease_agent.perception.encoder import EMBEDDED, EncoderConfig
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
 from ease_agent.perception.predictor import PredictorConfig
 
@@ -55,10 +59,15 @@ def save(path: Path, model: AgentModel, compact: bool = False) -> None:
     config = model.perception.config
     encoder = config.encoder
     network = model.network
+    stored_encoder: dict[str, Any] = {"weights": encoder.weights, "seed": encoder.seed,
+                                      "input_size": encoder.input_size}
+    if encoder.weights == "random":
+        stored_encoder["batchnorm"] = _compact(batchnorm_buffers(model.perception), compact)
+    else:
+        stored_encoder["state"] = _compact(model.perception.encoder.net.state_dict(), compact)
     payload = {
         "format": FORMAT,
-        "encoder": {"weights": encoder.weights, "seed": encoder.seed, "input_size": encoder.input_size,
-                    "batchnorm": _compact(batchnorm_buffers(model.perception), compact)},
+        "encoder": stored_encoder,
         "predictor": {"config": asdict(config.predictor),
                       "state": _compact(model.perception.predictor.model.state_dict(), compact)},
         "q_network": {"actions": network.head[-1].out_features, "hidden": network.lstm.hidden_size,
@@ -87,12 +96,15 @@ def load(path: Path, *, learn: bool = False, threads: int | None = None,
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CheckpointError(f"{path} is not an EASE agent checkpoint (format {FORMAT} expected)")
     enc = payload["encoder"]
-    encoder = EncoderConfig(weights=encoder_weights or enc["weights"], seed=enc["seed"],
-                            input_size=enc["input_size"], threads=threads)
+    embedded = "state" in enc
+    encoder = EncoderConfig(weights=encoder_weights or (EMBEDDED if embedded else enc["weights"]),
+                            seed=enc["seed"], input_size=enc["input_size"], threads=threads)
     perception = Perception(PerceptionConfig(encoder=encoder,
                                              predictor=PredictorConfig(**payload["predictor"]["config"]),
                                              tau=payload["tau"], learn=learn))
-    if encoder_weights is None:
+    if encoder_weights is None and embedded:
+        perception.encoder.net.load_state_dict(_widen(enc["state"]))
+    elif encoder_weights is None:
         perception.encoder.net.load_state_dict(_widen(enc["batchnorm"]), strict=False)
     perception.predictor.model.load_state_dict(_widen(payload["predictor"]["state"]))
     q = payload["q_network"]

@@ -9,7 +9,20 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from types import ModuleType
 
-from ease_cli.commands import agent, drive, echo, eval, record, replay, review, sim, topics, train, twin
+from ease_cli.commands import (
+    agent,
+    drive,
+    echo,
+    eval,
+    pretrain,
+    record,
+    replay,
+    review,
+    sim,
+    topics,
+    train,
+    twin,
+)
 from ease_cli.options import (
     BusOptions,
     UsageError,
@@ -38,6 +51,8 @@ SUBCOMMANDS = (
     Subcommand("drive", "start the LoCoBot drivers (or the emulated robot) from a config", module=drive),
     Subcommand("agent", "run the EASE agent against whatever publishes the topics", module=agent),
     Subcommand("twin", "run the pybullet digital twin alone, on the drivers' topics", module=twin),
+    Subcommand("pretrain", "pretrain the encoder on labelled twin renders (no ImageNet download)",
+               module=pretrain),
     Subcommand("train", "learn the policy in the twin", module=train),
     Subcommand("eval", "score policies against the paper's metrics and baselines", module=eval),
     Subcommand("record", "record the bus to MCAP (or salvage an interrupted recording)", module=record),

@@ -252,6 +252,20 @@ class TwinWorld:
             flags=p.ER_NO_SEGMENTATION_MASK, **self._light)
         return np.asarray(rgba, dtype=np.uint8).reshape(self.config.height, self.config.width, 4)[:, :, :3]
 
+    def render_labelled(self) -> tuple[np.ndarray, np.ndarray]:
+        """The camera image and, from the same render, a H x W bool mask of the pixels that show a
+        person (the target or a distractor): labels for pretraining an encoder in the twin."""
+        view, projection = self._matrices()
+        _, _, rgba, _, segmentation = self.client.getCameraImage(
+            self.config.width, self.config.height, view, projection, renderer=p.ER_TINY_RENDERER,
+            **self._light)
+        shape = (self.config.height, self.config.width)
+        people = [person.id for person in (self.target, *self.distractors)]
+        # The mask holds body id + (link index + 1) << 24; the low 24 bits are the body.
+        bodies = np.asarray(segmentation, dtype=np.int64).reshape(shape) & ((1 << 24) - 1)
+        mask = np.isin(bodies, people) & (np.asarray(segmentation).reshape(shape) >= 0)
+        return np.asarray(rgba, dtype=np.uint8).reshape(*shape, 4)[:, :, :3], mask
+
     def _project_box(self, low, high) -> tuple[float, float, float, float] | None:  # type: ignore[no-untyped-def]
         view, projection = self._matrices()
         v = np.array(view).reshape(4, 4).T

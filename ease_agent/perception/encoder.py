@@ -1,7 +1,9 @@
 """The frozen encoder: EfficientNet-B0 `features[:8]` (320 x 7 x 7 for a 224 x 224 frame).
 
 Weights: "imagenet" (torchvision's own, where the machine can download them), a file with a
-torchvision state dict (the whole model's, or just `features`'), or "random" with a fixed seed.
+torchvision state dict (the whole model's, or just `features`': ImageNet weights, or the
+twin-pretrained encoder `ease pretrain` writes), "random" with a fixed seed, or "embedded" (the
+weights come from an agent checkpoint, which loads them after building the network).
 Random weights give badly scaled features, so `recalibrate_batchnorm` re-estimates the batch-norm
 statistics on frames from the twin; nothing can be downloaded on these machines, but the
 file path is the same code path that real weights take.
@@ -23,6 +25,7 @@ log = logging.getLogger(__name__)
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
 IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
 FEATURE_SHAPE = (320, 7, 7)
+EMBEDDED = "embedded"
 
 
 class EncoderWeightsError(RuntimeError):
@@ -31,7 +34,7 @@ class EncoderWeightsError(RuntimeError):
 
 @dataclass(frozen=True)
 class EncoderConfig:
-    weights: str = "random"  # "imagenet", "random" or a path to a state dict
+    weights: str = "random"  # "imagenet", "random", "embedded" or a path to a state dict
     seed: int = 0
     input_size: int = 224
     #: torch threads for the forward pass (None: leave torch's default).
@@ -39,7 +42,7 @@ class EncoderConfig:
 
 
 def _backbone(config: EncoderConfig) -> torch.nn.Module:
-    if config.weights == "random":
+    if config.weights in ("random", EMBEDDED):
         torch.manual_seed(config.seed)
         return torchvision.models.efficientnet_b0(weights=None)
     if config.weights == "imagenet":
@@ -55,13 +58,22 @@ def _backbone(config: EncoderConfig) -> torch.nn.Module:
         raise EncoderWeightsError(f"encoder weights {path} do not exist; use a state-dict file, "
                                   "'imagenet' or 'random'")
     model = torchvision.models.efficientnet_b0(weights=None)
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    if any(key.startswith("features.") for key in state):
-        state = {k: v for k, v in state.items() if k.startswith("features.")}
-        missing, unexpected = model.load_state_dict(state, strict=False)
-        missing = [k for k in missing if k.startswith("features.")]
-    else:  # a state dict of `features` alone
-        missing, unexpected = model.features.load_state_dict(state, strict=False)
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise EncoderWeightsError(f"{path} is not a readable state dict ({type(exc).__name__})") from None
+    if not isinstance(state, dict):
+        raise EncoderWeightsError(f"{path} holds a {type(state).__name__}, not a state dict")
+    try:
+        if any(key.startswith("features.") for key in state):
+            state = {k: v for k, v in state.items() if k.startswith("features.")}
+            missing, unexpected = model.load_state_dict(state, strict=False)
+            missing = [k for k in missing if k.startswith("features.")]
+        else:  # a state dict of `features` alone
+            missing, unexpected = model.features.load_state_dict(state, strict=False)
+    except RuntimeError as exc:  # tensors of the wrong shape
+        first = str(exc).strip().splitlines()[-1].strip()
+        raise EncoderWeightsError(f"{path} does not fit EfficientNet-B0: {first}") from None
     if missing or unexpected:
         example = (missing or unexpected)[:2]
         raise EncoderWeightsError(f"{path} does not fit EfficientNet-B0: {len(missing)} missing and "

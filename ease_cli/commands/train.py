@@ -51,6 +51,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--update-every", type=int, default=4, help="environment steps per learner update")
     parser.add_argument("--replay", type=int, default=50_000, help="replay buffer size")
     parser.add_argument("--threads", type=int, help="torch CPU threads")
+    parser.add_argument("--encoder", type=Path, metavar="FILE",
+                        help="encoder weights: a state-dict file (from `ease pretrain`, or ImageNet's); "
+                             "kept in the checkpoint. Default: the seeded random encoder")
     curriculum = parser.add_argument_group("curriculum (simpler episodes than the scenario's own)")
     curriculum.add_argument("--episode-steps", type=int, help="end episodes after this many steps (500)")
     curriculum.add_argument("--target-bearing", type=_bearing_range, metavar="LOW,HIGH",
@@ -81,6 +84,8 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
 
     from ease_agent.checkpoint import CheckpointError
     from ease_agent.control.dqn import DqnConfig
+    from ease_agent.perception.encoder import EncoderConfig, EncoderWeightsError
+    from ease_agent.perception.pipeline import PerceptionConfig
     from ease_agent.training.progress import ProgressBar
     from ease_agent.training.trainer import TrainConfig, Trainer
 
@@ -89,11 +94,14 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         raise UsageError(f"--device {args.device}: this machine has no CUDA device; use --device cpu")
     if args.threads:
         torch.set_num_threads(args.threads)
+    if args.encoder is not None and not args.encoder.is_file():
+        raise UsageError(f"--encoder {args.encoder} does not exist; make one with `ease pretrain`")
+    encoder = EncoderConfig(weights=str(args.encoder)) if args.encoder else EncoderConfig()
     try:
         config = TrainConfig(
             variant=args.variant, scenario=args.scenario, steps=args.steps, stage_one_steps=args.stage_one,
             update_every=args.update_every, checkpoint_every=args.checkpoint_every, seed=args.seed,
-            device=args.device, env_options=_env_options(args),
+            device=args.device, env_options=_env_options(args), perception=PerceptionConfig(encoder=encoder),
             dqn=DqnConfig(hidden=args.hidden, learning_rate=args.learning_rate, gamma=args.gamma,
                           batch=args.batch, target_sync_every=args.target_sync,
                           epsilon_decay_steps=args.epsilon_decay, replay_capacity=args.replay,
@@ -103,7 +111,10 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     out = args.out or Path("runs") / f"train-{args.variant}-{args.scenario}"
     if not args.resume and (out / "resume.pt").exists():
         raise UsageError(f"{out} already holds a run; add --resume to continue it or choose another --out")
-    trainer = Trainer(config, out)
+    try:
+        trainer = Trainer(config, out)
+    except EncoderWeightsError as exc:
+        raise UsageError(str(exc)) from None
     try:
         if args.resume:
             trainer.resume()

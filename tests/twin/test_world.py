@@ -200,3 +200,17 @@ def test_a_tuple_of_headings_picks_one_per_episode() -> None:
         finally:
             world.close()
     assert picked == {round(h, 2) for h in headings}
+
+
+def test_the_labelled_render_masks_the_people_and_only_them() -> None:
+    twin = TwinWorld(WorldConfig(scenario="room", seed=5, random_textures=False))
+    twin.step(1 / 30)
+    image, mask = twin.render_labelled()
+    truth = twin.truth()
+    assert np.array_equal(image, twin.render())  # the same picture the camera gives
+    assert truth.box is not None and mask.dtype == bool and mask.shape == image.shape[:2]
+    x0, y0, x1, y1 = (int(v) for v in truth.box)
+    assert mask.sum() > 200 and mask[y0:y1 + 1, x0:x1 + 1].sum() == mask.sum()
+    twin.client.resetBasePositionAndOrientation(twin.target.id, (0, 0, -10), (0, 0, 0, 1))
+    assert not twin.render_labelled()[1].any()  # the room alone: nobody
+    twin.close()

@@ -18,7 +18,7 @@ import sys
 import tempfile
 
 import torch
-from common import finish
+from common import figure, finish
 
 FRAME_INTERVAL_MS = 1000 / 30
 
@@ -58,8 +58,16 @@ def main() -> None:
     duration = 8.0 if args.quick else args.duration
     # One agent thread is `ease sim`'s default (the twin renders on the same two cores); two is
     # torch's default here, measured alongside for comparison.
-    record = {f"agent_threads_{threads}": session(duration, threads) for threads in (1, 2)}
-    finish("agent", record, quick=args.quick, torch=torch.__version__)
+    details = {f"agent_threads_{threads}": session(duration, threads) for threads in (1, 2)}
+    shipped = details["agent_threads_1"]
+    latency = shipped["latency_ms"]
+    assert isinstance(latency, dict)
+    headline = figure(latency["p99"], round(FRAME_INTERVAL_MS, 1),
+                      "ms, p99 capture-to-command latency (baseline: the camera's frame interval)", 1.0,
+                      higher_is_better=False, achieved_fps=shipped["achieved_fps"],
+                      skipped_share=shipped["skipped_share"], p50_ms=latency["p50"])
+    headline["met"] = shipped["met"]  # the target is all three: 30 fps, <= 1 % skipped, p99 < 33 ms
+    finish("agent", {"agent": headline, "details": details}, quick=args.quick, torch=torch.__version__)
 
 
 if __name__ == "__main__":

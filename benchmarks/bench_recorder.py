@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import finish
+from common import figure, finish
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "support"))
 from samples import sample_messages  # noqa: E402 - the same valid messages the tests use
@@ -160,8 +160,14 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
     seconds = 15.0 if args.quick else args.seconds
-    record = {"capacity": capacity(90 if args.quick else 900), "live": live(seconds)}
-    finish("recorder", record, quick=args.quick, mcap=importlib.metadata.version("mcap"))
+    writer, session = capacity(90 if args.quick else 900), live(seconds)
+    headline = figure(writer["mb_per_s"], writer["live_mb_per_s"],
+                      "MB/s the MCAP writer takes (baseline: a 30 fps VGA camera's data rate)", 1.0,
+                      higher_is_better=True, live_lost=sum(session["lost"].values()),  # type: ignore[union-attr]
+                      live_seconds=session["seconds"])
+    headline["met"] = bool(headline["met"]) and headline["live_lost"] == 0  # keeps up, and loses nothing live
+    finish("recorder", {"recorder": headline, "capacity": writer, "live": session}, quick=args.quick,
+           mcap=importlib.metadata.version("mcap"))
 
 
 if __name__ == "__main__":

@@ -13,12 +13,30 @@ from typing import Any
 RESULTS = Path(__file__).parent / "results"
 
 
+#: Where `ease bench` asks for a copy of the record (quick runs included): the file it reads back
+#: (ease_cli/bench_suite.py uses the same name).
+COPY_ENV = "EASE_BENCH_RECORD"
+
+
+def figure(value: float, baseline: float, unit: str, target: float | None, *, higher_is_better: bool,
+           **details: Any) -> dict[str, Any]:
+    """One headline figure in the suite's shape: value, baseline, ratio (value / baseline), unit,
+    target (for the ratio) and whether it is met; `details` ride along."""
+    ratio = value / baseline if baseline else float("nan")
+    met = None if target is None else (ratio >= target if higher_is_better else ratio <= target)
+    return {"value": value, "baseline": baseline, "ratio": ratio, "unit": unit, "target": target, "met": met,
+            **details}
+
+
 def finish(name: str, record: dict[str, Any], *, quick: bool, **machine: str) -> None:
     """Print the record and, unless it was a quick run, write `results/<name>.json`."""
     record["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version(), **machine}
     record["date"] = time.strftime("%Y-%m-%d")
     record["command"] = " ".join([f"python benchmarks/{Path(sys.argv[0]).name}", *sys.argv[1:]])
-    print(json.dumps(record, indent=2))
+    text = json.dumps(record, indent=2) + "\n"
+    print(text, end="")
     if not quick:
         RESULTS.mkdir(exist_ok=True)
-        (RESULTS / f"{name}.json").write_text(json.dumps(record, indent=2) + "\n")
+        (RESULTS / f"{name}.json").write_text(text)
+    if copy := os.environ.get(COPY_ENV):
+        Path(copy).write_text(text)

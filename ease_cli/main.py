@@ -11,6 +11,7 @@ from types import ModuleType
 
 from ease_cli.commands import (
     agent,
+    bench,
     drive,
     echo,
     eval,
@@ -33,17 +34,12 @@ from ease_cli.options import (
 )
 from firmware_bridge.bus.profiles import ProfileError
 
-#: Exit status of a subcommand whose issue has not landed yet.
-EXIT_NOT_AVAILABLE = 3
-
 
 @dataclass(frozen=True)
 class Subcommand:
     name: str
     help: str
-    module: ModuleType | None = None
-    #: For a subcommand that does not exist yet: the issue that brings it.
-    arrives_with: str = ""
+    module: ModuleType
 
 
 SUBCOMMANDS = (
@@ -60,7 +56,7 @@ SUBCOMMANDS = (
     Subcommand("review", "open a session in Rerun (.rrd, or .mcap converted)", module=review),
     Subcommand("topics", "print the topic registry", module=topics),
     Subcommand("echo", "print the messages of one topic", module=echo),
-    Subcommand("bench", "run the benchmark suite", arrives_with="the benchmarks issue (#11)"),
+    Subcommand("bench", "run the benchmark suite against its baselines", module=bench),
 )
 
 
@@ -71,20 +67,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for sub in SUBCOMMANDS:
-        help_text = sub.help if sub.module else f"{sub.help} (not available yet)"
-        sub_parser = commands.add_parser(sub.name, help=help_text, description=help_text)
-        if sub.module is not None:
-            sub.module.add_arguments(sub_parser)
+        sub_parser = commands.add_parser(sub.name, help=sub.help, description=sub.help)
+        sub.module.add_arguments(sub_parser)
         add_common_options(sub_parser)
     return parser
 
 
 def _run(args: argparse.Namespace) -> int:
     sub = next(s for s in SUBCOMMANDS if s.name == args.command)
-    if sub.module is None:
-        print(f"ease {sub.name}: not available yet; it arrives with {sub.arrives_with}.",
-              file=sys.stderr)
-        return EXIT_NOT_AVAILABLE
     config = load_config(args.config)
     configure_logging(args, config)
     bus: BusOptions = bus_options(args, config)

@@ -69,5 +69,6 @@ def test_the_shipped_checkpoints_load(variant: str) -> None:
     path = shipped(variant)
     loaded = checkpoint.load(path)
     assert (loaded.info["variant"], loaded.info["scenario"]) == (variant, "room") and loaded.info["steps"] > 0
-    assert path.stat().st_size < 5 * 2**20
+    assert path.stat().st_size < 12 * 2**20  # small enough to commit, the pretrained encoder included
+    assert loaded.perception.config.encoder.weights == "embedded"  # runs without any other file
     assert DEFAULT_CHECKPOINT == shipped("ease")

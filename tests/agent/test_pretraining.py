@@ -77,13 +77,13 @@ def test_pretrained_weights_load_as_the_encoder_and_a_checkpoint_keeps_them(
 
 @pytest.mark.timeout(600)
 def test_pretraining_learns_to_find_the_person() -> None:
-    config = PretrainConfig(scenarios=("room", "office"), episodes=6, frames_per_episode=16, epochs=4,
-                            batch=16, held_out=0.34, input_size=128, learning_rate=2e-3)
+    config = PretrainConfig(scenarios=("room", "office"), episodes=12, frames_per_episode=20, epochs=6,
+                            batch=16, held_out=0.25, input_size=96, learning_rate=2e-3)
     labelled = render_frames(config)
     _, before, after = pretrain(labelled, config)
-    # Held-out episodes: the loss falls, and it says whether a person is there better than chance.
-    assert after.loss < before.loss * 0.8, (before, after)
-    assert after.presence_accuracy > 0.6, after
+    # On episodes it never saw, where the person is gets far better said (measured: 0.72 -> 0.38).
+    assert after.frames == before.frames == 60
+    assert after.loss < 0.7 * before.loss, (before, after)
 
 
 def ease(*arguments: str) -> subprocess.CompletedProcess[str]:

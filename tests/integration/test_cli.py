@@ -12,7 +12,6 @@ from pathlib import Path
 import pytest
 from samples import sample_messages
 
-from ease_cli.main import EXIT_NOT_AVAILABLE, SUBCOMMANDS
 from firmware_bridge.bus.describe import registry_as_dicts
 from firmware_bridge.bus.topics import Topic
 
@@ -29,15 +28,8 @@ def test_help_lists_every_subcommand() -> None:
     result = ease("--help")
     assert result.returncode == 0
     for name in ["sim", "drive", "agent", "twin", "train", "eval", "record", "replay", "review",
-                 "topics", "echo", "bench"]:
+                 "topics", "echo", "bench", "pretrain"]:
         assert re.search(rf"^\s+{name}\s", result.stdout, re.MULTILINE), name
-
-
-@pytest.mark.parametrize("name", [s.name for s in SUBCOMMANDS if s.module is None])
-def test_subcommand_not_landed_yet_says_so_and_fails(name: str) -> None:
-    result = ease(name)
-    assert result.returncode == EXIT_NOT_AVAILABLE
-    assert "not available yet" in result.stderr and "issue" in result.stderr
 
 
 def test_topics_json_is_the_registry() -> None:

@@ -1,0 +1,73 @@
+"""`ease bench`: runs the benchmark scripts, reads each one's headline figures back in the
+suite's shape, and writes nothing on a quick run; a failing benchmark is reported, not hidden."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from ease_cli.bench_suite import (
+    FIGURE_KEYS,
+    RESULTS_HINT,
+    SUITE,
+    Benchmark,
+    Outcome,
+    figures,
+    run,
+    summary_table,
+    write_summary,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def ease_bench(*arguments: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "ease_cli.main", "bench", *arguments], capture_output=True,
+                          text=True, timeout=600, cwd=ROOT)
+
+
+def test_a_quick_run_prints_every_figure_in_the_suites_shape_and_writes_nothing() -> None:
+    committed = ROOT / "benchmarks" / "results" / "protocols.json"
+    before = committed.read_bytes()
+    done = ease_bench("--quick", "--only", "protocols,training", "--json")
+    assert done.returncode == 0, done.stderr
+    printed = json.loads(done.stdout.strip().splitlines()[-1])
+    assert {"kobuki_parser", "dynamixel_parser", "training", "training_vs_environment"} <= set(printed)
+    for name, figure in printed.items():
+        assert set(figure) == set(FIGURE_KEYS), name
+        assert figure["value"] > 0 and figure["baseline"] > 0
+        assert abs(figure["ratio"] - figure["value"] / figure["baseline"]) < 1e-6 * figure["ratio"]
+    kobuki, informational = printed["kobuki_parser"], printed["training_vs_environment"]
+    assert kobuki["met"] is (kobuki["ratio"] >= kobuki["target"])
+    assert informational["target"] is None and informational["met"] is None
+    assert "[1/2] protocols" in done.stderr and "[2/2] training" in done.stderr
+    assert committed.read_bytes() == before  # a smoke run leaves the committed results alone
+
+
+def test_unknown_benchmarks_are_explained() -> None:
+    done = ease_bench("--quick", "--only", "warp")
+    assert done.returncode == 2 and "unknown benchmark warp" in done.stderr
+    assert all(b.name in done.stderr for b in SUITE)
+
+
+def test_figures_are_read_from_a_record_and_failures_reach_the_summary(tmp_path: Path) -> None:
+    headline = {"value": 2.0, "baseline": 1.0, "ratio": 2.0, "unit": "x", "target": 1.5, "met": True}
+    record = {"a": {**headline, "p99": 3}, "details": {"value": 1.0}, "machine": {"cpus": 2}}
+    assert figures(record) == {"a": headline}  # the details stay in the record
+    good = Outcome(Benchmark("good", "bench_good.py", "about"), 1.0, figures(record), record)
+    bad = Outcome(Benchmark("bad", "bench_bad.py", "about"), 2.0, error="exit status 1: boom")
+    table = summary_table([good, bad])
+    assert "| good | `a` | 2 | 1 | 2 | 1.5 | yes | x |" in table and "failed: exit status 1: boom" in table
+    out = tmp_path / "benchmarks.md"
+    write_summary([good, bad], out)
+    text = out.read_text()
+    assert text.startswith("# Benchmarks") and "torch" in text and "good 1 s, bad 2 s" in text
+    assert RESULTS_HINT in text
+
+
+def test_a_benchmark_that_fails_is_reported_with_its_error() -> None:
+    outcome = run(Benchmark("missing", "bench_missing.py", "not there"), quick=True)
+    assert outcome.error.startswith("exit status 2") and "bench_missing.py" in outcome.error
+    assert outcome.figures == {}

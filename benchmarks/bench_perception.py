@@ -1,7 +1,8 @@
 """Perception step against the bare encoder: per-frame latency (median, p99) of the whole
 `Perception.step` (encode, predict, learn, attention, boundary, summary) and of the encoder's
 forward pass alone, on the same twin frames with the same torch threads, at 224 x 224, on one
-and on two threads. Target: the step within 1.3x the bare encoder.
+and on two threads, and with the agent's ONNX Runtime encoder on one thread; and that encoder
+against torch's. Target: the step within 1.3x the bare encoder.
 
     .venv/bin/python benchmarks/bench_perception.py [--quick]
 
@@ -15,9 +16,10 @@ import time
 
 import numpy as np
 import torch
-from common import finish
+from common import figure, finish
 
-from ease_agent.perception.pipeline import Perception
+from ease_agent.perception.encoder import EncoderConfig
+from ease_agent.perception.pipeline import Perception, PerceptionConfig
 from sim_twin.world import TwinWorld, WorldConfig
 
 TARGET_RATIO = 1.3
@@ -47,10 +49,11 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
     frames = twin_frames(40 if args.quick else 150)
+    encoders: dict[tuple[str, int], list[float]] = {}
     record: dict[str, object] = {}
-    for threads in (1, 2):
+    for backend, threads in (("torch", 1), ("torch", 2), ("onnxruntime", 1)):
         torch.set_num_threads(threads)
-        perception = Perception()
+        perception = Perception(PerceptionConfig(encoder=EncoderConfig(backend=backend)))
         perception.calibrate(frames[:32])
         for frame in frames[:5]:  # warm up both paths
             perception.step(frame)
@@ -62,12 +65,18 @@ def main() -> None:
             step_ms += latencies_ms(perception.step, chunk)
             encoder_ms += latencies_ms(perception.encoder.encode, chunk)
         step_p50, encoder_p50 = float(np.median(step_ms)), float(np.median(encoder_ms))
-        record[f"perception_step_{threads}_thread{'s' if threads > 1 else ''}"] = {
-            "value": step_p50, "baseline": encoder_p50, "ratio": step_p50 / encoder_p50,
-            "unit": "ms per frame, median (baseline: the bare encoder forward pass)",
-            "target": TARGET_RATIO, "met": step_p50 / encoder_p50 <= TARGET_RATIO,
-            "p99": float(np.percentile(step_ms, 99)), "baseline_p99": float(np.percentile(encoder_ms, 99)),
-            "frames": len(step_ms)}
+        name = f"perception_step_{threads}_thread{'s' if threads > 1 else ''}"
+        record[name if backend == "torch" else f"{name}_{backend}"] = figure(
+            step_p50, encoder_p50, f"ms per frame, median (baseline: the bare encoder pass, {backend})",
+            TARGET_RATIO, higher_is_better=False, p99=float(np.percentile(step_ms, 99)),
+            baseline_p99=float(np.percentile(encoder_ms, 99)), frames=len(step_ms))
+        encoders[(backend, threads)] = encoder_ms
+    # What the agent's default backend buys: ONNX Runtime's encoder against torch's, one thread.
+    onnx_ms = float(np.median(encoders[("onnxruntime", 1)]))
+    torch_ms = float(np.median(encoders[("torch", 1)]))
+    record["encoder_onnxruntime_1_thread"] = figure(
+        onnx_ms, torch_ms, "ms per encoder forward pass, median, ONNX Runtime (baseline: torch), one thread",
+        1.0, higher_is_better=False)
     finish("perception", record, quick=args.quick, torch=torch.__version__)
 
 

@@ -1,8 +1,8 @@
-"""How cost grows: the agent's perception step (encoder, LSTM-Event over the grid, attention,
-boundaries; one torch thread, as `ease sim` runs it) at 160, 224 and 320 pixel inputs against
-224, and the twin's frame rate (physics + render + ground truth, 224 x 224, one core) with 1, 2
-and 4 people in the room against 1. The Q-network reads a 7 x 7 grid, so it runs at 224 only:
-it is not in these figures (it costs about 1 ms; bench_perception has the step at 224).
+"""How cost grows: the agent's perception step (encoder in ONNX Runtime as the agent runs it,
+LSTM-Event over the grid, attention, boundaries; one thread, as `ease sim` runs it) at 160, 224
+and 320 pixel inputs against 224, and the twin's frame rate (physics + render + ground truth,
+224 x 224, one core) with 1, 2 and 4 people in the room against 1. The Q-network reads a 7 x 7
+grid, so it runs at 224 only: it is not in these figures (it costs about 1 ms).
 
     .venv/bin/python benchmarks/bench_scaling.py [--quick]
 
@@ -39,7 +39,7 @@ def frames(size: int, count: int) -> list[np.ndarray]:
 
 def perception_ms(size: int, count: int) -> tuple[float, float]:
     images = frames(size, count)
-    perception = Perception(PerceptionConfig(encoder=EncoderConfig(input_size=size)))
+    perception = Perception(PerceptionConfig(encoder=EncoderConfig(input_size=size, backend="onnxruntime")))
     perception.calibrate(images[:16])
     for image in images[:5]:
         perception.step(image)  # warm up

@@ -1,5 +1,6 @@
 """Training throughput in the twin, lock-step: environment steps per second with learning (the
-shipped checkpoints' settings: LSTM-QVal 64, batch 16, one update every 2 steps), against the
+shipped checkpoints' settings: LSTM-QVal 64, batch 16, one update every 2 steps; the encoder in
+ONNX Runtime, as `ease train` runs it, and in torch for comparison), against the
 issue's 25 steps/s; and against the bare environment (physics + render for each step, random
 actions, no perception or learning) measured in the same run, which bounds what training can do.
 
@@ -21,6 +22,8 @@ import torch
 from common import figure, finish
 
 from ease_agent.control.dqn import DqnConfig
+from ease_agent.perception.encoder import EncoderConfig
+from ease_agent.perception.pipeline import PerceptionConfig
 from ease_agent.training.trainer import Progress, TrainConfig, Trainer
 from sim_twin.env import register_environments
 
@@ -42,7 +45,7 @@ def environment_rate(steps: int) -> float:
     return rate
 
 
-def training_rates(stage_one: int, learning: int) -> tuple[float, float, int]:
+def training_rates(stage_one: int, learning: int, backend: str) -> tuple[float, float, int]:
     """Steps per second in stage one (predictor only) and with the TD loss, and the updates made."""
     marks: dict[str, float] = {}
 
@@ -55,7 +58,8 @@ def training_rates(stage_one: int, learning: int) -> tuple[float, float, int]:
     shipped = DqnConfig(hidden=64, batch=16, learning_rate=1e-3, gamma=0.9, target_sync_every=25,
                         epsilon_decay_steps=learning, replay_capacity=5_000)
     config = TrainConfig(variant="ease", steps=stage_one + learning, stage_one_steps=stage_one,
-                         update_every=2, checkpoint_every=10**9, calibration_frames=16, dqn=shipped)
+                         update_every=2, checkpoint_every=10**9, calibration_frames=16, dqn=shipped,
+                         perception=PerceptionConfig(encoder=EncoderConfig(backend=backend)))
     with tempfile.TemporaryDirectory() as folder:
         trainer = Trainer(config, Path(folder))
         try:
@@ -76,11 +80,16 @@ def main() -> None:
     learning = 60 if args.quick else args.steps
     stage_one = 30 if args.quick else 100
     bare = environment_rate(learning)
-    predictor_only, with_learning, updates = training_rates(stage_one, learning)
+    predictor_only, with_learning, updates = training_rates(stage_one, learning, "onnxruntime")
+    _, with_torch, _ = training_rates(stage_one, learning, "torch")
     record = {
         "training": figure(with_learning, TARGET_STEPS_PER_S,
                            "environment steps/s with learning (baseline: the 25 steps/s target)", 1.0,
-                           higher_is_better=True, updates=updates, torch_threads=torch.get_num_threads()),
+                           higher_is_better=True, updates=updates, torch_threads=torch.get_num_threads(),
+                           encoder_backend="onnxruntime (ease train's default)"),
+        "training_onnxruntime_vs_torch": figure(
+            with_learning, with_torch, "steps/s with learning, ONNX Runtime encoder (baseline: torch)",
+            1.0, higher_is_better=True),
         "training_vs_environment": figure(
             with_learning, bare, "environment steps/s with learning (baseline: the bare environment)", None,
             higher_is_better=True, stage_one_steps_per_s=predictor_only),

@@ -83,9 +83,10 @@ def save(path: Path, model: AgentModel, compact: bool = False) -> None:
 
 
 def load(path: Path, *, learn: bool = False, threads: int | None = None,
-         encoder_weights: str | None = None) -> AgentModel:
+         encoder_weights: str | None = None, backend: str = "torch") -> AgentModel:
     """The agent stored in `path`. `encoder_weights` overrides the stored source (for example a
-    state-dict file of ImageNet weights on a machine that has one)."""
+    state-dict file of ImageNet weights on a machine that has one); `backend` runs the encoder
+    with torch or ONNX Runtime."""
     if not path.is_file():
         raise CheckpointError(f"checkpoint {path} does not exist; train one with `ease train` or use the "
                               "shipped default")
@@ -98,7 +99,7 @@ def load(path: Path, *, learn: bool = False, threads: int | None = None,
     enc = payload["encoder"]
     embedded = "state" in enc
     encoder = EncoderConfig(weights=encoder_weights or (EMBEDDED if embedded else enc["weights"]),
-                            seed=enc["seed"], input_size=enc["input_size"], threads=threads)
+                            seed=enc["seed"], input_size=enc["input_size"], threads=threads, backend=backend)
     perception = Perception(PerceptionConfig(encoder=encoder,
                                              predictor=PredictorConfig(**payload["predictor"]["config"]),
                                              tau=payload["tau"], learn=learn))
@@ -106,6 +107,7 @@ def load(path: Path, *, learn: bool = False, threads: int | None = None,
         perception.encoder.net.load_state_dict(_widen(enc["state"]))
     elif encoder_weights is None:
         perception.encoder.net.load_state_dict(_widen(enc["batchnorm"]), strict=False)
+    perception.encoder.weights_changed()
     perception.predictor.model.load_state_dict(_widen(payload["predictor"]["state"]))
     q = payload["q_network"]
     network = LstmQNetwork(q["actions"], q["hidden"])

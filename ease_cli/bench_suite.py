@@ -155,11 +155,32 @@ def summary_table(outcomes: list[Outcome]) -> str:
     return "\n".join(lines)
 
 
+def recorded(benchmark: Benchmark) -> Outcome | None:
+    """A benchmark's figures from its committed results file (for one the run left out)."""
+    path = BENCHMARKS / "results" / f"{benchmark.name}.json"
+    if not path.is_file():
+        return None
+    record = json.loads(path.read_text())
+    return Outcome(benchmark, 0.0, figures(record), record)
+
+
+def with_recorded(outcomes: list[Outcome]) -> list[Outcome]:
+    """Every benchmark of the suite, in its order: this run's outcome, or the recorded one."""
+    ran = {o.benchmark.name: o for o in outcomes}
+    merged = [ran.get(b.name) or recorded(b) for b in SUITE]
+    return [o for o in merged if o is not None] + [o for o in outcomes if o.benchmark not in SUITE]
+
+
 def write_summary(outcomes: list[Outcome], path: Path = SUMMARY) -> None:
-    """docs/benchmarks.md: the machine, the versions, the date and every figure."""
+    """docs/benchmarks.md: the machine, the versions, the date and every figure (those this run
+    left out from their results files, with their dates)."""
+    ran_now = {o.benchmark.name for o in outcomes}
+    outcomes = with_recorded(outcomes)
     machine = f"{os.cpu_count()} CPUs, {platform.machine()}, {platform.system()}"
     version_text = ", ".join(f"{k} {v}" for k, v in versions().items())
-    ran = ", ".join(f"{o.benchmark.name} {o.seconds:.0f} s" for o in outcomes)
+    ran = ", ".join(f"{o.benchmark.name} {o.seconds:.0f} s" if o.benchmark.name in ran_now else
+                    f"{o.benchmark.name} from its results file of {o.record.get('date', 'unknown date')}"
+                    for o in outcomes)
     text = f"""# Benchmarks
 
 Written by `ease bench` on {time.strftime("%Y-%m-%d %H:%M")} ({machine}; {version_text}).
@@ -171,6 +192,6 @@ each benchmark does and the history of the figures are in `benchmarks/README.md`
 
 {summary_table(outcomes)}
 
-Time per benchmark: {ran}.
+Time per benchmark in this run: {ran}.
 """
     path.write_text(text)

@@ -21,11 +21,14 @@ import numpy as np
 import torch
 import torchvision
 
+from ease_agent.perception.onnx_encoder import OnnxEncoder
+
 log = logging.getLogger(__name__)
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
 IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
 FEATURE_SHAPE = (320, 7, 7)
 EMBEDDED = "embedded"
+BACKENDS = ("torch", "onnxruntime")
 
 
 class EncoderWeightsError(RuntimeError):
@@ -39,6 +42,13 @@ class EncoderConfig:
     input_size: int = 224
     #: torch threads for the forward pass (None: leave torch's default).
     threads: int | None = None
+    #: "torch", or "onnxruntime": the same network run by ONNX Runtime (faster on CPU; the agent's
+    #: default, see onnx_encoder.py).
+    backend: str = "torch"
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"unknown encoder backend {self.backend!r}; choose one of {', '.join(BACKENDS)}")
 
 
 def _backbone(config: EncoderConfig) -> torch.nn.Module:
@@ -89,6 +99,12 @@ class FeatureEncoder:
         self.net = _backbone(self.config).features[:8]
         self.net.eval().requires_grad_(False)
         self.net = self.net.to(memory_format=torch.channels_last)
+        self._onnx: OnnxEncoder | None = None  # built at the first frame, from the weights then
+
+    def weights_changed(self) -> None:
+        """The module's weights were replaced (a checkpoint loaded, batch norm recalibrated):
+        the ONNX Runtime session, if any, is rebuilt at the next frame."""
+        self._onnx = None
 
     def preprocess(self, images: np.ndarray | Iterable[np.ndarray]) -> torch.Tensor:
         """RGB uint8 frame(s) to a normalised N x 3 x S x S tensor (OpenCV resize)."""
@@ -104,7 +120,12 @@ class FeatureEncoder:
     @torch.inference_mode()
     def encode(self, images: np.ndarray | Iterable[np.ndarray]) -> torch.Tensor:
         """Features N x 320 x 7 x 7 (for 224 x 224 input)."""
-        return self.net(self.preprocess(images))
+        batch = self.preprocess(images)
+        if self.config.backend == "onnxruntime":
+            if self._onnx is None:
+                self._onnx = OnnxEncoder(self.net, self.config.input_size, self.config.threads)
+            return self._onnx(batch)
+        return self.net(batch)
 
     def recalibrate_batchnorm(self, frames: Iterable[np.ndarray], batch_size: int = 16) -> int:
         """Re-estimate every batch-norm layer's running statistics on `frames` (a cumulative
@@ -113,7 +134,9 @@ class FeatureEncoder:
         for norm in norms:
             norm.reset_running_stats()
             norm.momentum = None  # cumulative moving average
-        self.net.train()
+            # Only the norms learn statistics: the blocks' stochastic depth stays off (in train mode
+            # it drops residual branches at random, and the statistics would depend on the draw).
+            norm.train()
         used, batch = 0, []
         with torch.no_grad():
             for frame in frames:
@@ -125,5 +148,6 @@ class FeatureEncoder:
                 self.net(self.preprocess(batch))
                 used += len(batch)
         self.net.eval()
+        self.weights_changed()
         log.info("recalibrated %d batch-norm layers on %d frames", len(norms), used)
         return used

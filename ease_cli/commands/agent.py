@@ -26,6 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--stale-frame-s", type=float, default=0.3,
                         help="stop commanding motion when no frame arrived for this long")
     parser.add_argument("--threads", type=int, help="torch CPU threads")
+    parser.add_argument("--encoder-backend", choices=("onnxruntime", "torch"), default="onnxruntime",
+                        help="run the encoder with ONNX Runtime (default, faster on CPU) or torch")
     parser.add_argument("--json", action="store_true", help="print the final status as one JSON line")
 
 
@@ -33,6 +35,7 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     from ease_agent.checkpoint import CheckpointError
     from ease_agent.control.command_filter import CommandFilterConfig
     from ease_agent.control.controller import ControllerConfig
+    from ease_agent.perception.onnx_encoder import EncoderBackendError
     from ease_agent.runtime.agent import AgentConfig, EaseAgent
     from firmware_bridge.bus.node import Node
 
@@ -42,12 +45,12 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
                          learn_online=args.learn_online,
                          controller=ControllerConfig(search_when_lost=args.search),
                          command_filter=CommandFilterConfig(stale_frame_s=args.stale_frame_s),
-                         threads=args.threads)
+                         threads=args.threads, encoder_backend=args.encoder_backend)
     stop = threading.Event()
     with Node("agent", robot=bus.robot, profile=bus.session_profile()) as node:
         try:
             agent = EaseAgent(node, config)
-        except CheckpointError as exc:
+        except (CheckpointError, EncoderBackendError) as exc:
             raise UsageError(str(exc)) from None
         print(f"ready: ease agent on {bus.robot} with {args.checkpoint.name}; Ctrl-C stops", flush=True)
         try:

@@ -51,6 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--update-every", type=int, default=4, help="environment steps per learner update")
     parser.add_argument("--replay", type=int, default=50_000, help="replay buffer size")
     parser.add_argument("--threads", type=int, help="torch CPU threads")
+    parser.add_argument("--encoder-backend", choices=("onnxruntime", "torch"), default="onnxruntime",
+                        help="run the frozen encoder with ONNX Runtime (default, faster on CPU) or torch")
     parser.add_argument("--encoder", type=Path, metavar="FILE",
                         help="encoder weights: a state-dict file (from `ease pretrain`, or ImageNet's); "
                              "kept in the checkpoint. Default: the seeded random encoder")
@@ -96,7 +98,8 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         torch.set_num_threads(args.threads)
     if args.encoder is not None and not args.encoder.is_file():
         raise UsageError(f"--encoder {args.encoder} does not exist; make one with `ease pretrain`")
-    encoder = EncoderConfig(weights=str(args.encoder)) if args.encoder else EncoderConfig()
+    weights = str(args.encoder) if args.encoder else "random"
+    encoder = EncoderConfig(weights=weights, backend=args.encoder_backend)
     try:
         config = TrainConfig(
             variant=args.variant, scenario=args.scenario, steps=args.steps, stage_one_steps=args.stage_one,

@@ -9,6 +9,7 @@ import pytest
 import torch
 import torchvision
 
+from ease_agent import checkpoint
 from ease_agent.perception.encoder import (
     FEATURE_SHAPE,
     EncoderConfig,
@@ -65,3 +66,36 @@ def test_batchnorm_recalibration_makes_random_features_well_scaled(twin_frames) 
     after = encoder.encode(twin_frames[40:48])
     assert 0.1 < float(after.std()) < 10 and torch.isfinite(after).all()
     assert not encoder.net.training
+
+
+def test_the_onnxruntime_backend_gives_the_torch_features(twin_frames) -> None:  # type: ignore[no-untyped-def]
+    from ease_agent.models import DEFAULT_CHECKPOINT
+
+    torch_model = checkpoint.load(DEFAULT_CHECKPOINT, backend="torch").perception.encoder
+    onnx_model = checkpoint.load(DEFAULT_CHECKPOINT, backend="onnxruntime").perception.encoder
+    for frame in twin_frames[:3]:
+        expected, got = torch_model.encode(frame), onnx_model.encode(frame)
+        assert got.shape == expected.shape == (1, 320, 7, 7)
+        assert float((got - expected).abs().max()) < 1e-4 * float(expected.abs().max())
+    batch = onnx_model.encode(twin_frames[:4])  # a batch, as recalibration uses
+    assert batch.shape == (4, 320, 7, 7)
+    # After the weights change (recalibration), the session follows them.
+    onnx_model.recalibrate_batchnorm(twin_frames[:8], batch_size=4)
+    torch_model.recalibrate_batchnorm(twin_frames[:8], batch_size=4)
+    expected, got = torch_model.encode(twin_frames[5]), onnx_model.encode(twin_frames[5])
+    assert float((got - expected).abs().max()) < 1e-4 * float(expected.abs().max())
+
+
+def test_an_unknown_backend_is_refused() -> None:
+    with pytest.raises(ValueError, match="unknown encoder backend 'tensorrt'"):
+        EncoderConfig(backend="tensorrt")
+
+
+def test_batchnorm_recalibration_is_deterministic(twin_frames) -> None:  # type: ignore[no-untyped-def]
+    # Stochastic depth stays off while the statistics are re-estimated: the same frames give the
+    # same statistics (it once dropped residual branches at random and they differed by 1.7).
+    first, second = FeatureEncoder(EncoderConfig(seed=3)), FeatureEncoder(EncoderConfig(seed=3))
+    first.recalibrate_batchnorm(twin_frames[:8], batch_size=4)
+    second.recalibrate_batchnorm(twin_frames[:8], batch_size=4)
+    for (name, a), b in zip(first.net.state_dict().items(), second.net.state_dict().values(), strict=True):
+        assert torch.equal(a, b), name

@@ -64,6 +64,8 @@ def test_figures_are_read_from_a_record_and_failures_reach_the_summary(tmp_path:
     write_summary([good, bad], out)
     text = out.read_text()
     assert text.startswith("# Benchmarks") and "torch" in text and "good 1 s, bad 2 s" in text
+    # The suite's benchmarks this run left out come from their committed results files.
+    assert "| protocols | `kobuki_parser` |" in text and "protocols from its results file of" in text
     assert RESULTS_HINT in text
 
 

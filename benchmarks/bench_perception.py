@@ -16,23 +16,12 @@ import time
 
 import numpy as np
 import torch
-from common import figure, finish
+from common import figure, finish, twin_frames
 
 from ease_agent.perception.encoder import EncoderConfig
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
-from sim_twin.world import TwinWorld, WorldConfig
 
 TARGET_RATIO = 1.3
-
-
-def twin_frames(count: int) -> list[np.ndarray]:
-    world = TwinWorld(WorldConfig(scenario="urban", seed=0))
-    frames = []
-    for _ in range(count):
-        world.step(1 / 30)
-        frames.append(world.render())
-    world.close()
-    return frames
 
 
 def latencies_ms(function, frames: list[np.ndarray]) -> list[float]:  # type: ignore[no-untyped-def]
@@ -48,7 +37,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
-    frames = twin_frames(40 if args.quick else 150)
+    frames = twin_frames(40 if args.quick else 150, scenario="urban")
     encoders: dict[tuple[str, int], list[float]] = {}
     record: dict[str, object] = {}
     for backend, threads in (("torch", 1), ("torch", 2), ("onnxruntime", 1)):

@@ -17,28 +17,18 @@ import time
 
 import numpy as np
 import torch
-from common import figure, finish
+from common import figure, finish, twin_frame_rate, twin_frames
 
 from ease_agent.perception.encoder import EncoderConfig
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
-from sim_twin.world import TwinWorld, WorldConfig
+from sim_twin.world import WorldConfig
 
 SIZES = (160, 224, 320)
 PEOPLE = (1, 2, 4)
 
 
-def frames(size: int, count: int) -> list[np.ndarray]:
-    world = TwinWorld(WorldConfig(scenario="room", seed=3, width=size, height=size))
-    out = []
-    for _ in range(count):
-        world.step(1 / 30)
-        out.append(world.render())
-    world.close()
-    return out
-
-
 def perception_ms(size: int, count: int) -> tuple[float, float]:
-    images = frames(size, count)
+    images = twin_frames(count, seed=3, size=size)
     perception = Perception(PerceptionConfig(encoder=EncoderConfig(input_size=size, backend="onnxruntime")))
     perception.calibrate(images[:16])
     for image in images[:5]:
@@ -51,21 +41,6 @@ def perception_ms(size: int, count: int) -> tuple[float, float]:
     return float(np.median(times)), float(np.percentile(times, 99))
 
 
-def twin_fps(people: int, count: int) -> float:
-    world = TwinWorld(WorldConfig(scenario="room", seed=0, distractors=people - 1))
-    try:
-        world.step(1 / 30)
-        world.render()
-        started = time.perf_counter()
-        for _ in range(count):
-            world.step(1 / 30)
-            world.render()
-            world.truth()
-        return count / (time.perf_counter() - started)
-    finally:
-        world.close()
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true")
@@ -75,7 +50,8 @@ def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core for both, as they run
     step = {size: perception_ms(size, count) for size in SIZES}
-    fps = {people: twin_fps(people, count) for people in PEOPLE}
+    fps = {people: twin_frame_rate(WorldConfig(scenario="room", seed=0, distractors=people - 1), count)
+           for people in PEOPLE}
     record: dict[str, object] = {}
     for size in SIZES:
         record[f"perception_{size}px"] = figure(

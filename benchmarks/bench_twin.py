@@ -10,28 +10,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
-from common import finish
+from common import CAMERA_FPS, finish, twin_frame_rate
 
-from sim_twin.world import TwinWorld, WorldConfig
-
-CAMERA_FPS = 30.0
-
-
-def frames_per_second(width: int, height: int, frames: int) -> float:
-    world = TwinWorld(WorldConfig(scenario="urban", seed=0, width=width, height=height))
-    try:
-        world.step(1 / CAMERA_FPS)
-        world.render()  # warm up
-        started = time.perf_counter()
-        for _ in range(frames):
-            world.step(1 / CAMERA_FPS)
-            world.render()
-            world.truth()
-        return frames / (time.perf_counter() - started)
-    finally:
-        world.close()
+from sim_twin.world import WorldConfig
 
 
 def main() -> None:
@@ -42,7 +24,8 @@ def main() -> None:
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core, as the issue asks
     record: dict[str, object] = {}
     for width, height, frames in ((224, 224, 150), (640, 480, 40)):
-        fps = frames_per_second(width, height, frames // (5 if args.quick else 1))
+        config = WorldConfig(scenario="urban", seed=0, width=width, height=height)
+        fps = twin_frame_rate(config, frames // (5 if args.quick else 1))
         record[f"twin_{width}x{height}"] = {
             "value": fps, "baseline": CAMERA_FPS, "ratio": fps / CAMERA_FPS,
             "unit": "simulated frames per second (physics + render + ground truth), one core",

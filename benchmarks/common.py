@@ -11,6 +11,39 @@ from pathlib import Path
 from typing import Any
 
 RESULTS = Path(__file__).parent / "results"
+CAMERA_FPS = 30.0
+
+
+def twin_frames(count: int, scenario: str = "room", seed: int = 0, size: int = 224) -> list[Any]:
+    """`count` consecutive camera frames of a seeded twin episode (the robot still)."""
+    from sim_twin.world import TwinWorld, WorldConfig  # only the benchmarks that render pay for it
+
+    world = TwinWorld(WorldConfig(scenario=scenario, seed=seed, width=size, height=size))
+    frames = []
+    for _ in range(count):
+        world.step(1 / CAMERA_FPS)
+        frames.append(world.render())
+    world.close()
+    return frames
+
+
+def twin_frame_rate(config: Any, frames: int) -> float:
+    """Simulated camera frames per second (physics for a frame, render, ground truth) of a twin
+    built from `config` (a WorldConfig), after one warm-up frame."""
+    from sim_twin.world import TwinWorld
+
+    world = TwinWorld(config)
+    try:
+        world.step(1 / CAMERA_FPS)
+        world.render()
+        started = time.perf_counter()
+        for _ in range(frames):
+            world.step(1 / CAMERA_FPS)
+            world.render()
+            world.truth()
+        return frames / (time.perf_counter() - started)
+    finally:
+        world.close()
 
 
 #: Where `ease bench` asks for a copy of the record (quick runs included): the file it reads back

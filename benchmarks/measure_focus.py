@@ -17,7 +17,7 @@ import random
 
 import numpy as np
 import torch
-from common import finish
+from common import finish, twin_frames
 
 from ease_agent.control.primitives import PRIMITIVES
 from ease_agent.perception.encoder import EncoderConfig
@@ -28,20 +28,10 @@ from sim_twin.world import TwinWorld, WorldConfig
 SIZE = 224
 
 
-def calibration_frames(count: int = 64) -> list[np.ndarray]:
-    world = TwinWorld(WorldConfig(seed=77))
-    frames = []
-    for _ in range(count):
-        world.step(1 / 30)
-        frames.append(world.render())
-    world.close()
-    return frames
-
-
 def focus_on_person(weights: str, episodes: int, steps: int) -> dict[str, float]:
     perception = Perception(PerceptionConfig(encoder=EncoderConfig(weights=weights)))
     if weights == "random":
-        perception.calibrate(calibration_frames())
+        perception.calibrate(twin_frames(64, seed=77))
     rng = random.Random(5)
     distances, same_side = [], []
     for episode in range(episodes):

@@ -1,5 +1,6 @@
 """The agent at the camera's frame rate: the twin rendering 224 x 224 at 30 fps in one process,
-the agent in another, over Zenoh on loopback (`ease sim`). Achieved rate, camera frames
+the agent in another, over Zenoh on loopback (`ease sim --no-record`, as the target asks; and the
+full `ease sim` with its recorder and Rerun log beside it). Achieved rate, camera frames
 skipped, and frame-to-command latency (capture stamp to the command's publication) p50/p99,
 against the camera's 33.3 ms frame interval. Target: 30 fps with at most 1 % of frames skipped
 and p99 under 33 ms.
@@ -23,10 +24,10 @@ from common import figure, finish
 FRAME_INTERVAL_MS = 1000 / 30
 
 
-def session(duration: float, threads: int) -> dict[str, object]:
+def session(duration: float, threads: int, record: bool = True) -> dict[str, object]:
     with tempfile.TemporaryDirectory() as out:
         command = [sys.executable, "-m", "ease_cli.main", "sim", "--duration", str(duration), "--json",
-                   "--out", out, "--threads", str(threads)]
+                   "--out", out, "--threads", str(threads), *([] if record else ["--no-record"])]
         done = subprocess.run(command, capture_output=True, text=True, timeout=duration + 300)
     if done.returncode != 0:
         sys.exit(f"ease sim failed: {done.stderr[-2000:]}")
@@ -58,8 +59,11 @@ def main() -> None:
     duration = 8.0 if args.quick else args.duration
     # One agent thread is `ease sim`'s default (the twin renders on the same two cores); two is
     # torch's default here, measured alongside for comparison.
-    details = {f"agent_threads_{threads}": session(duration, threads) for threads in (1, 2)}
-    shipped = details["agent_threads_1"]
+    # The headline is the twin and the agent alone; the full session adds the recorder and the
+    # Rerun log (about a fifth of a core between them here).
+    details = {"twin_and_agent_threads_1": session(duration, 1, record=False)}
+    details |= {f"agent_threads_{threads}": session(duration, threads) for threads in (1, 2)}
+    shipped = details["twin_and_agent_threads_1"]
     latency = shipped["latency_ms"]
     assert isinstance(latency, dict)
     headline = figure(latency["p99"], round(FRAME_INTERVAL_MS, 1),

@@ -1,8 +1,9 @@
 """Perception step against the bare encoder: per-frame latency (median, p99) of the whole
 `Perception.step` (encode, predict, learn, attention, boundary, summary) and of the encoder's
 forward pass alone, on the same twin frames with the same torch threads, at 224 x 224, on one
-and on two threads, and with the agent's ONNX Runtime encoder on one thread; and that encoder
-against torch's. Target: the step within 1.3x the bare encoder.
+and on two threads, and with the agent's ONNX Runtime encoder on one thread, learning (as in
+training) and not (as the shipped agent runs it: no gradients on the frame path); and that
+encoder against torch's. Target: the step within 1.3x the bare encoder.
 
     .venv/bin/python benchmarks/bench_perception.py [--quick]
 
@@ -40,9 +41,10 @@ def main() -> None:
     frames = twin_frames(40 if args.quick else 150, scenario="urban")
     encoders: dict[tuple[str, int], list[float]] = {}
     record: dict[str, object] = {}
-    for backend, threads in (("torch", 1), ("torch", 2), ("onnxruntime", 1)):
+    for backend, threads, learn in (("torch", 1, True), ("torch", 2, True), ("onnxruntime", 1, True),
+                                    ("onnxruntime", 1, False)):
         torch.set_num_threads(threads)
-        perception = Perception(PerceptionConfig(encoder=EncoderConfig(backend=backend)))
+        perception = Perception(PerceptionConfig(encoder=EncoderConfig(backend=backend), learn=learn))
         perception.calibrate(frames[:32])
         for frame in frames[:5]:  # warm up both paths
             perception.step(frame)
@@ -55,8 +57,11 @@ def main() -> None:
             encoder_ms += latencies_ms(perception.encoder.encode, chunk)
         step_p50, encoder_p50 = float(np.median(step_ms)), float(np.median(encoder_ms))
         name = f"perception_step_{threads}_thread{'s' if threads > 1 else ''}"
-        record[name if backend == "torch" else f"{name}_{backend}"] = figure(
-            step_p50, encoder_p50, f"ms per frame, median (baseline: the bare encoder pass, {backend})",
+        name = name if backend == "torch" else f"{name}_{backend}"
+        name = name if learn else f"{name}_agent"
+        record[name] = figure(
+            step_p50, encoder_p50, f"ms per frame, median (baseline: the bare encoder pass, {backend}"
+            f"{'' if learn else '; no learning, as the agent runs'})",
             TARGET_RATIO, higher_is_better=False, p99=float(np.percentile(step_ms, 99)),
             baseline_p99=float(np.percentile(encoder_ms, 99)), frames=len(step_ms))
         encoders[(backend, threads)] = encoder_ms

@@ -12,6 +12,7 @@ import torch
 
 from ease_agent.control.q_network import LstmQNetwork
 from ease_agent.control.replay import SequenceReplay
+from ease_agent.optim import adam, load_optimiser_state
 
 LstmState = tuple[torch.Tensor, torch.Tensor]
 
@@ -82,7 +83,7 @@ class DqnLearner:
         torch.manual_seed(self.config.seed)
         self.online = LstmQNetwork(self.config.actions, self.config.hidden).to(self.device)
         self.target = copy.deepcopy(self.online).requires_grad_(False)
-        self.optimiser = torch.optim.Adam(self.online.parameters(), lr=self.config.learning_rate)
+        self.optimiser = adam(self.online.parameters(), self.config.learning_rate)
         self.replay = SequenceReplay(self.config.replay_capacity)
         self.rng = np.random.default_rng(self.config.seed)
         self.updates = 0
@@ -128,5 +129,5 @@ class DqnLearner:
     def load_state_dict(self, state: dict[str, object]) -> None:
         self.online.load_state_dict(state["online"])  # type: ignore[arg-type]
         self.target.load_state_dict(state["target"])  # type: ignore[arg-type]
-        self.optimiser.load_state_dict(state["optimiser"])  # type: ignore[arg-type]
+        load_optimiser_state(self.optimiser, state["optimiser"])  # type: ignore[arg-type]
         self.updates = int(state["updates"])  # type: ignore[call-overload]

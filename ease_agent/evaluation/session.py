@@ -44,10 +44,10 @@ class SessionObserver:
         self.events += [i.message for i in iter(lambda: self._events.recv(0), None)]
         self.keyframes += sum(1 for _ in iter(lambda: self._keyframes.recv(0), None))
 
-    def summary(self, final_status_json: str, rrd: Path, mcap: Path | None = None) -> dict[str, Any]:
+    def summary(self, final_status_json: str, rrd: Path | None, mcap: Path | None = None) -> dict[str, Any]:
         status = AgentStatus.decode(final_status_json.encode())
         return session_summary(self.truths, self.events, self.keyframes, status,
-                               {"rrd": str(rrd), "mcap": str(mcap) if mcap else None})
+                               {"rrd": str(rrd) if rrd else None, "mcap": str(mcap) if mcap else None})
 
 
 def session_summary(truths: list[GroundTruth], events: list[EventBoundary], keyframes: int,

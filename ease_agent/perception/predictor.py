@@ -15,6 +15,8 @@ from pathlib import Path
 
 import torch
 
+from ease_agent.optim import adam, load_optimiser_state
+
 #: One training example: (input features, the LSTM state before it, the features that followed).
 Example = tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor] | None, torch.Tensor]
 
@@ -57,7 +59,7 @@ class EventPredictor:
         self.config = config or PredictorConfig()
         torch.manual_seed(self.config.seed)
         self.model = CellLSTM(self.config.channels, self.config.hidden)
-        self.optimiser = torch.optim.Adam(self.model.parameters(), lr=self.config.learning_rate)
+        self.optimiser = adam(self.model.parameters(), self.config.learning_rate)
         self._state: tuple[torch.Tensor, torch.Tensor] | None = None
         self._pending: tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor] | None] | None = None
         self.updates = 0
@@ -101,5 +103,5 @@ class EventPredictor:
     def load(self, path: Path) -> None:
         checkpoint = torch.load(path, map_location="cpu", weights_only=True)
         self.model.load_state_dict(checkpoint["model"])
-        self.optimiser.load_state_dict(checkpoint["optimiser"])
+        load_optimiser_state(self.optimiser, checkpoint["optimiser"])
         self.updates = int(checkpoint["updates"])

@@ -29,6 +29,7 @@ import torch
 import torchvision
 
 from ease_agent.control.primitives import PRIMITIVES
+from ease_agent.optim import adam
 from ease_agent.perception.encoder import IMAGENET_MEAN, IMAGENET_STD
 from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
 
@@ -196,7 +197,7 @@ def pretrain(frames: LabelledFrames, config: PretrainConfig, progress: Progress 
         block.requires_grad_(False)
     before = _score(model, frames, validation_index, config.batch)
     trainable = [p for p in model.parameters() if p.requires_grad]
-    optimiser = torch.optim.AdamW(trainable, lr=config.learning_rate, weight_decay=1e-4)
+    optimiser = adam(trainable, config.learning_rate, weight_decay=1e-4, decoupled=True)
     batches_per_epoch = math.ceil(len(train_index) / config.batch)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, config.learning_rate,
                                                    total_steps=config.epochs * batches_per_epoch)

@@ -11,6 +11,7 @@ import copy
 
 import torch
 
+from ease_agent.optim import adam
 from ease_agent.perception.predictor import EventPredictor, Example
 from ease_agent.runtime.offpath import OffPathWorker
 
@@ -19,7 +20,7 @@ class OnlineAdaptation:
     def __init__(self, predictor: EventPredictor, sync_every: int = 30, capacity: int = 8) -> None:
         self.live, self.sync_every = predictor, sync_every
         self.shadow = copy.deepcopy(predictor.model)
-        self.optimiser = torch.optim.Adam(self.shadow.parameters(), lr=predictor.config.learning_rate)
+        self.optimiser = adam(self.shadow.parameters(), predictor.config.learning_rate)
         self.updates = self.syncs = 0
         self.worker: OffPathWorker[Example] = OffPathWorker("predictor-adaptation", self._learn, capacity)
 

@@ -30,6 +30,7 @@ from ease_agent.control.dqn import DqnConfig, DqnLearner, UpdateStats, epsilon
 from ease_agent.control.primitives import PrimitiveConfig
 from ease_agent.control.replay import NO_ACTION
 from ease_agent.control.reward import VARIANTS, reward
+from ease_agent.optim import load_optimiser_state
 from ease_agent.perception.pipeline import Perception, PerceptionConfig, PerceptionResult
 from sim_twin.env import register_environments
 
@@ -131,7 +132,7 @@ class Trainer:
                                              f"{self.config.variant} in {self.config.scenario}")
         self.learner.load_state_dict(state["learner"])
         self.perception.predictor.model.load_state_dict(state["predictor"])
-        self.perception.predictor.optimiser.load_state_dict(state["predictor_optimiser"])
+        load_optimiser_state(self.perception.predictor.optimiser, state["predictor_optimiser"])
         self.perception.encoder.net.load_state_dict(state["encoder_batchnorm"], strict=False)
         progress = state["progress"]
         self.progress = Progress(progress["step"], progress["episode"],

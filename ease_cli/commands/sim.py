@@ -35,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="keep raw camera frames in the recording and the Rerun log "
                              "(default: keyframes only)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    parser.add_argument("--no-record", action="store_true",
+                        help="no recorder and no Rerun log: the twin and the agent only (what the agent "
+                             "benchmark measures beside the full session)")
 
 
 def _python(*arguments: str) -> list[str]:
@@ -60,17 +63,19 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     with Node("sim", robot=bus.robot, profile=bus.session_profile(), announce=False) as node:
         observer = SessionObserver(node)
         try:
-            # The recorder first, so the session is recorded from the twin's first frame.
-            record_command = _python("record", "--out", str(mcap), "--no-progress", *privacy, *bus_args)
-            recorder = children.spawn("recorder", record_command)
-            started.append(recorder)
-            recorder.wait_ready(START_TIMEOUT_S, "the recorder")
+            if not args.no_record:  # the recorder first, so the session is recorded from the first frame
+                record_command = _python("record", "--out", str(mcap), "--no-progress", *privacy, *bus_args)
+                recorder = children.spawn("recorder", record_command)
+                started.append(recorder)
+                recorder.wait_ready(START_TIMEOUT_S, "the recorder")
             twin_command = _python("twin", "--scenario", args.scenario, "--seed", str(args.seed), *bus_args)
             twin = children.spawn("twin", twin_command, ready_prefix="ease twin:")
             started.append(twin)
             twin.wait_ready(START_TIMEOUT_S, "the twin")
-            agent_command = _python("agent", "--checkpoint", str(args.checkpoint), "--rerun", str(rrd),
+            agent_command = _python("agent", "--checkpoint", str(args.checkpoint),
                                     "--duration", str(args.duration), "--json", *bus_args)
+            if not args.no_record:
+                agent_command += ["--rerun", str(rrd)]
             if args.threads > 0:
                 agent_command += ["--threads", str(args.threads)]
             if args.no_privacy:
@@ -92,15 +97,15 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         finally:
             children.stop(list(reversed(started)), STOP_TIMEOUT_S, "ease sim")
     final = next((line for line in reversed(started[-1].output) if line.startswith("{")), None)
-    if len(started) < 3 or final is None:
+    if len(started) < (2 if args.no_record else 3) or final is None:
         problem = " / ".join(started[-1].errors[-3:]) if started else "nothing started"
         raise UsageError(f"the agent gave no final status: {problem}")
     from firmware_bridge.record.mcap_file import is_finished, salvage_hint
 
     recorded = mcap.is_file() and is_finished(mcap)
-    if not recorded:
+    if not recorded and not args.no_record:
         say(f"ease sim: {salvage_hint(mcap) if mcap.is_file() else f'the recorder wrote no {mcap}'}")
-    summary = observer.summary(final, rrd, mcap if recorded else None)
+    summary = observer.summary(final, None if args.no_record else rrd, mcap if recorded else None)
     print(json.dumps(summary) if args.json else _format(summary), flush=True)
     return 0
 
@@ -117,5 +122,6 @@ def _format(summary: dict[str, Any]) -> str:
         f"keyframes  {summary['keyframes']}",
         f"tracking   AR {tracking['AR']:.1f}, AL {tracking['AL']:.0f} (AD-VAT), target in view "
         f"{100 * tracking['in_view']:.0f} % of frames",
-        "files      " + " and ".join(files) + f" (open them with `ease review {' '.join(files)}`)",
+        ("files      " + " and ".join(files) + f" (open them with `ease review {' '.join(files)}`)"
+         if files else "files      none (--no-record)"),
     ])

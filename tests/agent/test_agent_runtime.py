@@ -111,3 +111,15 @@ def test_ease_sim_runs_an_episode_and_prints_the_summary(spawn, small_checkpoint
     assert replayed["events"]["predicted"] == summary["events"]["predicted"]
     assert 0.8 * summary["camera_frames"] <= replayed["camera_frames"] <= 1.2 * summary["camera_frames"]
 
+
+
+@pytest.mark.timeout(200)
+def test_ease_sim_without_recording_runs_the_twin_and_the_agent_only(spawn, small_checkpoint,
+                                                                     tmp_path: Path) -> None:
+    out = tmp_path / "bare"
+    sim = spawn("sim", "--duration", "5", "--json", "--no-record", "--checkpoint", str(small_checkpoint),
+                "--out", str(out), ease=True)
+    assert sim.process.wait(timeout=180) == 0, sim.stderr_text()[-3000:]
+    summary = json.loads(sim.lines[-1])
+    assert summary["frames"] > 0 and summary["files"] == {"rrd": None, "mcap": None}
+    assert not any(out.iterdir())  # no recording, no Rerun log

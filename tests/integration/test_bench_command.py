@@ -73,3 +73,18 @@ def test_a_benchmark_that_fails_is_reported_with_its_error() -> None:
     outcome = run(Benchmark("missing", "bench_missing.py", "not there"), quick=True)
     assert outcome.error.startswith("exit status 2") and "bench_missing.py" in outcome.error
     assert outcome.figures == {}
+
+
+def test_the_agent_profile_folds_py_spy_samples_of_a_live_agent() -> None:
+    """benchmarks/profile_agent.py against a real `ease sim`: py-spy samples the agent process and
+    the fold finds the frame path in them (the encoder's ONNX Runtime call inside the step)."""
+    done = subprocess.run([sys.executable, "benchmarks/profile_agent.py", "--quick"], capture_output=True,
+                          text=True, timeout=400, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-2000:]
+    record = json.loads(done.stdout[done.stdout.index("{"):])
+    profile = record["profile"]
+    assert profile["samples"] > 50
+    share = profile["inclusive_share"]
+    assert share["EaseAgent.step"] > 0.3 and 0 < share["Session.run"] <= share["Perception.step"]
+    assert not set(share) & {"<module>", "Thread._bootstrap"}  # start-up frames are left out
+    assert record["cpu_share_of_a_core"]["agent"] > 0.1 and "twin" in record["cpu_share_of_a_core"]

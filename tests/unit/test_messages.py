@@ -251,3 +251,45 @@ def test_hand_written_image_encoding_matches_protobufs_own(topic: Topic, stamp_n
         pb = PbCompressed(data=message.data, format=message.format, frame_id=message.frame_id)
     pb.timestamp.FromNanoseconds(stamp_ns)
     assert message.encode() == pb.SerializeToString() + b"\x80\x7d\x00"
+
+
+_JSON_VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers(-2**70, 2**70) | st.floats(allow_nan=False, allow_infinity=False)
+    | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=6), inner, max_size=3),
+    max_leaves=6)
+
+
+def _replace_somewhere(document: object, data: st.DataObject) -> object:
+    """The document with one value somewhere in it replaced, a key dropped, or a key added."""
+    if isinstance(document, dict) and document and data.draw(st.booleans()):
+        key = data.draw(st.sampled_from(sorted(document)))
+        action = data.draw(st.sampled_from(["descend", "replace", "drop", "add"]))
+        changed = dict(document)
+        if action == "descend":
+            changed[key] = _replace_somewhere(document[key], data)
+        elif action == "replace":
+            changed[key] = data.draw(_JSON_VALUES)
+        elif action == "drop":
+            del changed[key]
+        else:
+            changed[data.draw(st.text(max_size=6))] = data.draw(_JSON_VALUES)
+        return changed
+    if isinstance(document, list) and document and data.draw(st.booleans()):
+        index = data.draw(st.integers(0, len(document) - 1))
+        return [*document[:index], _replace_somewhere(document[index], data), *document[index + 1:]]
+    return data.draw(_JSON_VALUES)
+
+
+@PROPERTY
+@given(topic=st.sampled_from(JSON_TOPICS), data=st.data())
+def test_the_fast_validator_and_jsonschema_agree_on_damaged_documents(topic: Topic,
+                                                                      data: st.DataObject) -> None:
+    """The codec asks jsonschema-rs "valid?" and jsonschema only for the error of a refused
+    document: both must draw the line in the same place."""
+    message_type = topics.spec(topic).message
+    document = json.loads(topics.spec(topic).encode(SAMPLES[topic]))
+    for _ in range(data.draw(st.integers(1, 3))):
+        document = _replace_somewhere(document, data)
+    slow = next(message_type._validator().iter_errors(document), None) is None
+    assert message_type._fast_validator().is_valid(document) == slow

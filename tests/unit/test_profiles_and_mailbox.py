@@ -95,3 +95,33 @@ def test_get_times_out_and_close_wakes_a_waiter() -> None:
 def test_mailbox_refuses_zero_capacity() -> None:
     with pytest.raises(ValueError):
         Mailbox(0)
+
+
+def test_mailbox_hands_every_sample_over_once_across_threads_in_order() -> None:
+    """A producer thread racing the consumer: nothing lost, duplicated or reordered while the
+    queue has room, and a consumer blocked on the signal wakes for each burst."""
+    box = Mailbox(10_000)
+    count = 5_000
+
+    def produce() -> None:
+        for i in range(count):
+            box.put(RawSample("k", i.to_bytes(4, "little"), i))
+            if i % 500 == 0:
+                time.sleep(0.002)  # let the consumer drain and block on the signal again
+
+    producer = threading.Thread(target=produce)
+    producer.start()
+    got = []
+    while len(got) < count and (sample := box.get(timeout=5.0)) is not None:
+        got.append(sample.received_ns)
+    producer.join(5)
+    assert got == list(range(count)) and box.dropped == 0
+
+
+def test_a_sample_put_while_the_consumer_waits_wakes_it_before_its_timeout() -> None:
+    box = Mailbox(1)
+    threading.Timer(0.05, lambda: box.put(RawSample("k", b"x", 1))).start()
+    start = time.monotonic()
+    sample = box.get(timeout=5.0)
+    assert sample is not None and sample.payload == b"x"
+    assert time.monotonic() - start < 4.0

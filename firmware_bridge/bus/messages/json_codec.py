@@ -19,6 +19,7 @@ from collections.abc import Callable
 from typing import Any, ClassVar, Self
 
 import jsonschema
+import jsonschema_rs
 
 from firmware_bridge.bus.errors import InvalidMessageError, check_size
 
@@ -227,6 +228,24 @@ class JsonMessage:
         validator_cls.check_schema(cls.json_schema())
         return validator_cls(cls.json_schema())
 
+    @classmethod
+    @functools.cache
+    def _fast_validator(cls) -> jsonschema_rs.Validator:
+        return jsonschema_rs.validator_for(cls.json_schema())
+
+    @classmethod
+    def _schema_error(cls, document: Any) -> str | None:
+        """What is wrong with `document` against the schema, or None.
+
+        jsonschema-rs answers "valid?" in about 1 us where jsonschema took 110-340 us per message
+        (a tenth of the twin's CPU went on it); only a document it refuses goes to jsonschema,
+        whose best_match names the error as precisely as before (the two are tested to agree).
+        """
+        if cls._fast_validator().is_valid(document):
+            return None
+        error = jsonschema.exceptions.best_match(cls._validator().iter_errors(document))
+        return None if error is None else _describe(error)
+
     def with_header(self, header: Header) -> Self:
         return dataclasses.replace(self, header=header)  # type: ignore[type-var]
 
@@ -237,9 +256,8 @@ class JsonMessage:
             document = _to_jsonable(self, "")
         except ValueError as exc:
             raise InvalidMessageError(where, str(exc)) from None
-        error = jsonschema.exceptions.best_match(self._validator().iter_errors(document))
-        if error is not None:
-            raise InvalidMessageError(where, _describe(error))
+        if (error := self._schema_error(document)) is not None:
+            raise InvalidMessageError(where, error)
         return json.dumps(document, separators=(",", ":"), allow_nan=False).encode()
 
     @classmethod
@@ -258,9 +276,8 @@ class JsonMessage:
             raise InvalidMessageError(where, f"not valid JSON ({exc})") from None
         except RecursionError:
             raise InvalidMessageError(where, "JSON nested too deeply") from None
-        error = jsonschema.exceptions.best_match(cls._validator().iter_errors(document))
-        if error is not None:
-            raise InvalidMessageError(where, f"does not match {cls.SCHEMA_NAME}: {_describe(error)}")
+        if (error := cls._schema_error(document)) is not None:
+            raise InvalidMessageError(where, f"does not match {cls.SCHEMA_NAME}: {error}")
         try:
             return _from_dict(cls, document)
         except (TypeError, ValueError) as exc:  # e.g. a __post_init__ rule beyond the schema

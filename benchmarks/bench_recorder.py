@@ -35,7 +35,7 @@ from firmware_bridge.bus.messages import Header, RawImage  # noqa: E402
 from firmware_bridge.bus.node import Node  # noqa: E402
 from firmware_bridge.bus.profiles import SessionProfile, free_port  # noqa: E402
 from firmware_bridge.bus.topics import Topic, all_specs, spec  # noqa: E402
-from firmware_bridge.record.mcap_file import McapFile  # noqa: E402
+from firmware_bridge.record.mcap_file import McapFile, read_messages  # noqa: E402
 
 VGA = (480, 640, 3)
 FPS = 30.0
@@ -111,6 +111,17 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def missing_sequences(path: Path, sent: dict[str, int], at_most: int = 20) -> dict[str, list[int]]:
+    """Which sequence numbers of each topic that lost messages are not in the recording (each
+    publisher numbers from 0), so a loss can be placed: at the start, the end, or spread."""
+    if not sent:
+        return {}
+    seen: dict[str, set[int]] = {t: set() for t in sent}
+    for topic, _, payload in read_messages(path, [Topic(t) for t in sent]):
+        seen[topic.value].add(spec(topic).decode(payload).header.seq)
+    return {t: sorted(set(range(n)) - seen[t])[:at_most] for t, n in sent.items()}
+
+
 def live(seconds: float) -> dict[str, object]:
     port = free_port()
     env = {**os.environ, "EASE_ZENOH_PORT": str(port), "PYTHONUNBUFFERED": "1"}
@@ -136,13 +147,17 @@ def live(seconds: float) -> dict[str, object]:
         stdout, _ = recorder.communicate(timeout=60)
         recorded = json.loads(stdout.strip().splitlines()[-1])
         size = out.stat().st_size
-    counts = {t: c["messages"] for t, c in recorded["topics"].items()}
-    lost = {t: n - counts.get(t, 0) for t, n in sent["sent"].items() if n != counts.get(t, 0)}
+        counts = {t: c["messages"] for t, c in recorded["topics"].items()}
+        lost = {t: n - counts.get(t, 0) for t, n in sent["sent"].items() if n != counts.get(t, 0)}
+        missing = missing_sequences(out, {t: sent["sent"][t] for t in lost})
     recorded_mb = sum(c["bytes"] for c in recorded["topics"].values()) / 1e6
     later = [(t, m) for t, m in memory if t >= 60] or memory[len(memory) // 2:]
     minutes = (later[-1][0] - later[0][0]) / 60 if len(later) > 1 else 0.0
     growth = (later[-1][1] - later[0][1]) / minutes if minutes > 0 else 0.0
     return {"seconds": round(sent["seconds"], 1), "messages": sum(counts.values()), "lost": lost,
+            "missing_seq": missing, "dropped_or_rejected_by_recorder": {
+                t: {k: c[k] for k in ("dropped", "rejected")} for t, c in recorded["topics"].items()
+                if c["dropped"] or c["rejected"]},
             "recorded_mb_per_s": round(recorded_mb / sent["seconds"], 1),
             "ratio_to_live": round(recorded_mb / sent["seconds"] / LIVE_MB_S, 3),
             "recorder_cpu_share": round(cpu / sent["seconds"], 2), "file_mb": round(size / 1e6, 1),

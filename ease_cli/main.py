@@ -12,6 +12,7 @@ from types import ModuleType
 from ease_cli.commands import (
     agent,
     bench,
+    certs,
     drive,
     echo,
     eval,
@@ -19,6 +20,7 @@ from ease_cli.commands import (
     record,
     replay,
     review,
+    router,
     sim,
     topics,
     train,
@@ -57,6 +59,10 @@ SUBCOMMANDS = (
     Subcommand("topics", "print the topic registry", module=topics),
     Subcommand("echo", "print the messages of one topic", module=echo),
     Subcommand("bench", "run the benchmark suite against its baselines", module=bench),
+    Subcommand("router", "run the robot's Zenoh router (robot profile: TLS, passwords, access control)",
+               module=router),
+    Subcommand("certs", "make the robot profile's CA, certificates, passwords and config files",
+               module=certs),
 )
 
 

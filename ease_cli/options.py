@@ -9,7 +9,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from firmware_bridge.bus.profiles import PROFILES, SessionProfile, profile_by_name
+from firmware_bridge.bus.profiles import PROFILES, Credentials, SessionProfile, profile_by_name
 from firmware_bridge.bus.topics import DEFAULT_ROBOT, Topic, validate_robot_name
 
 
@@ -52,9 +52,29 @@ class BusOptions:
     #: Rendezvous port of the local profile (None: $EASE_ZENOH_PORT, then 7447).
     port: int | None = None
     lease_ms: int | None = None
+    # The robot profile (from a config's [bus] table; paths relative to the config file):
+    router: str | None = None  # the robot's router, tls/HOST:PORT or tcp/HOST:PORT
+    identity: str | None = None  # agent, drivers, twin, operator or viewer
+    ca: str | None = None
+    certificate: str | None = None
+    private_key: str | None = None
+    password_file: str | None = None
+    #: The folder relative paths are taken from (the config file's); not a [bus] key.
+    base: str = "."
+
+    def credentials(self) -> Credentials | None:
+        if self.identity is None:
+            return None
+
+        def path(value: str | None) -> Path | None:
+            return None if value is None else Path(self.base) / Path(value).expanduser()
+
+        return Credentials(self.identity, path(self.ca), path(self.certificate), path(self.private_key),
+                           path(self.password_file))
 
     def session_profile(self) -> SessionProfile:
-        return profile_by_name(self.profile, port=self.port, lease_ms=self.lease_ms)
+        return profile_by_name(self.profile, port=self.port, lease_ms=self.lease_ms, router=self.router,
+                               credentials=self.credentials())
 
 
 def add_common_options(parser: argparse.ArgumentParser) -> None:
@@ -82,15 +102,21 @@ def load_config(path: Path | None) -> dict[str, Any]:
 
 def bus_options(args: argparse.Namespace, config: dict[str, Any]) -> BusOptions:
     table = config.get("bus", {})
-    known = {f.name for f in fields(BusOptions)}
+    known = {f.name for f in fields(BusOptions)} - {"base"}
     unknown = set(table) - known
     if unknown:
         raise UsageError(f"unknown key(s) in [bus]: {', '.join(sorted(unknown))}; "
                          f"known: {', '.join(sorted(known))}")
     values = {**table, **{k: getattr(args, k) for k in known if getattr(args, k, None) is not None}}
+    if getattr(args, "config", None) is not None:
+        values["base"] = str(Path(args.config).resolve().parent)
     options = BusOptions(**values)
     try:
         validate_robot_name(options.robot)
+        if options.identity is not None:
+            from firmware_bridge.bus.security import parse_identity
+
+            parse_identity(options.identity)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     return options

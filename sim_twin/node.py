@@ -200,7 +200,8 @@ class TwinNode:
             faults=tuple(faults), estop_latched=self.safety.estop_latched))
         self._arm_status.publish(DriverStatus(
             driver="arm", state=DriverState.RUNNING, rate_hz=100.0,
-            counters={"rejected_commands": self.rejected_joint_commands}))
+            counters={"rejected_commands": self.rejected_joint_commands,
+                      "malformed_commands": self.joint_commands.rejected + self.pan_tilt_commands.rejected}))
 
     # -- the loop --------------------------------------------------------------------------------
 

@@ -137,6 +137,11 @@ class ArmDriver:
                 self.bus.sync_write(_address("profile_velocity"), 4, timed)
         self.bus.sync_write(_address("goal_position"), 4, {j.servo_id: _i32(t) for j, t in goals.items()})
 
+    @property
+    def malformed_commands(self) -> int:
+        """Joint and pan/tilt payloads refused before they were commands (their subscriptions')."""
+        return self.joint_commands.rejected + self.pan_tilt_commands.rejected
+
     def _take_commands(self) -> None:
         while (item := self.joint_commands.recv(timeout=0)) is not None:
             message = item.message
@@ -211,7 +216,8 @@ class ArmDriver:
         self._next_status = now + 1.0
         self._status_out.publish(DriverStatus(
             driver="arm", state=DriverState.DEGRADED if self.faults else DriverState.RUNNING,
-            rate_hz=self.rate.rate_hz(now), counters={**self.counters, "retries": self.bus.stats.retries},
+            rate_hz=self.rate.rate_hz(now), counters={**self.counters, "retries": self.bus.stats.retries,
+                                                        "malformed_commands": self.malformed_commands},
             faults=tuple(self.faults.values())[:64], detail=self.last_rejection[:512]))
 
     def shutdown(self) -> None:

@@ -49,6 +49,10 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     from firmware_bridge.bus.node import Node
 
     check_scenario(args.scenario)
+    if bus.profile == "robot":
+        raise UsageError("ease sim starts the twin, the agent and the recorder together on this machine: use "
+                         "the local profile (on a robot each node joins with its own identity; "
+                         "docs/deployment.md)")
     if args.duration <= 0:
         raise UsageError("--duration must be positive")
     if not args.checkpoint.is_file():

@@ -23,7 +23,7 @@ from typing import Generic, TypeVar
 
 import zenoh
 
-from firmware_bridge.bus import topics
+from firmware_bridge.bus import security, topics
 from firmware_bridge.bus.errors import InvalidMessageError
 from firmware_bridge.bus.mailbox import Mailbox, RawSample
 from firmware_bridge.bus.messages import Header, Message
@@ -233,7 +233,12 @@ class Node:
         self._closed = False
 
     def publisher(self, topic: Topic | str) -> TopicPublisher:
-        publisher = TopicPublisher(self.session, topics.spec(topic), self.robot)
+        """A publisher of a registry topic. On the robot profile, AccessDenied (and nothing
+        declared) when this node's identity may not publish it: the router would drop it silently."""
+        spec = topics.spec(topic)
+        if self.profile.identity is not None:
+            security.check_publish(self.profile.identity, spec.topic)
+        publisher = TopicPublisher(self.session, spec, self.robot)
         self._closables.append(publisher)
         return publisher
 

@@ -39,3 +39,17 @@ class QoS:
     congestion: Congestion = Congestion.DROP
     #: Send at once instead of batching: lower latency for small, urgent messages.
     express: bool = False
+
+
+#: Batches in the transmit queue of each priority that carries commands (Zenoh's default is 2).
+#: Express messages take a batch each; while the link is busy with a camera frame, a burst of
+#: commands (at every whole second the 1 Hz ones fall due together with the 30 Hz velocity) found
+#: both batches taken and the third, dropped after 1 ms under DROP: the recorder benchmark lost a
+#: `pan_tilt/command` now and then, always that one (benchmarks/README.md, "Recorder").
+COMMAND_QUEUE_BATCHES = {Priority.REAL_TIME: 8, Priority.INTERACTIVE_HIGH: 8}
+
+
+def queue_settings() -> dict[str, str]:
+    """Zenoh config entries (key path -> JSON5) that size the command priorities' queues."""
+    return {f"transport/link/tx/queue/size/{priority.value}": str(batches)
+            for priority, batches in COMMAND_QUEUE_BATCHES.items()}

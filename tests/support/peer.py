@@ -4,6 +4,8 @@
                       (then prints {"sent": {topic: count}})
     peer.py subscribe --port P [--robot R] [--topics a,b] [--duration S] [--until-all]
     peer.py node      --port P --name NAME      (declares a liveliness token, then waits)
+    any of them with --config FILE joins the bus that config's [bus] table names (the robot
+    profile: the router, an identity and its certificate or password)
     peer.py flood     --port P [--duration S] [--close-timeout S]
                       (publishes e-stops, which block when a peer is frozen, then closes and
                        prints how the close went)
@@ -104,8 +106,14 @@ def main() -> None:
     parser.add_argument("--delay", type=float, default=0.0)
     parser.add_argument("--until-all", action="store_true")
     parser.add_argument("--close-timeout", type=float, default=1.0)
+    parser.add_argument("--config", type=Path)
     args = parser.parse_args()
     profile = SessionProfile(rendezvous_port=args.port)
+    if args.config is not None:
+        from ease_cli.options import bus_options, load_config
+
+        options = argparse.Namespace(config=args.config, robot=None, profile=None, port=None)
+        profile = bus_options(options, load_config(args.config)).session_profile()
     with Node(args.name, robot=args.robot, profile=profile) as node:
         if args.mode == "publish":
             publish(node, args)

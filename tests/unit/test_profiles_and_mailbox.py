@@ -11,6 +11,7 @@ import pytest
 from firmware_bridge.bus.mailbox import Mailbox, RawSample
 from firmware_bridge.bus.profiles import (
     PORT_ENV,
+    Credentials,
     ProfileError,
     SessionProfile,
     free_port,
@@ -44,9 +45,19 @@ def test_port_comes_from_argument_then_environment(monkeypatch: pytest.MonkeyPat
     assert profile_by_name("local", port=17200).rendezvous_port == 17200
 
 
-def test_robot_profile_says_it_is_not_available_yet_and_unknown_is_named() -> None:
-    with pytest.raises(ProfileError, match="security issue"):
+def test_robot_profile_needs_its_router_and_identity_and_unknown_is_named(tmp_path) -> None:
+    with pytest.raises(ProfileError, match="needs the robot's router and this node's identity"):
         profile_by_name("robot")
+    with pytest.raises(ProfileError, match="is not tls/HOST:PORT"):
+        profile_by_name("robot", router="udp/1.2.3.4:5", credentials=Credentials("agent"))
+    password = tmp_path / "agent.password"
+    password.write_text("s3cret\n")
+    robot = profile_by_name("robot", router="tcp/127.0.0.1:7448", credentials=Credentials("agent",
+                            password_file=password))
+    config = json.loads(robot.zenoh_config(rendezvous=False).get_json("transport/auth/usrpwd"))
+    assert config["user"] == "agent" and config["password"] == "s3cret"  # trimmed, from the file
+    assert json.loads(robot.zenoh_config(rendezvous=False).get_json("mode")) == "client"
+    assert json.loads(robot.zenoh_config(rendezvous=False).get_json("scouting/multicast/enabled")) is False
     with pytest.raises(ProfileError, match="unknown profile 'lab'"):
         profile_by_name("lab")
     with pytest.raises(ProfileError, match="not a TCP port"):
@@ -125,3 +136,18 @@ def test_a_sample_put_while_the_consumer_waits_wakes_it_before_its_timeout() -> 
     sample = box.get(timeout=5.0)
     assert sample is not None and sample.payload == b"x"
     assert time.monotonic() - start < 4.0
+
+
+def test_every_session_gives_the_command_priorities_room_for_a_burst() -> None:
+    """Two batches (Zenoh's default) let a burst of express commands behind a camera frame lose
+    its third command under DROP; every profile and the router size those queues up."""
+    from firmware_bridge.bus.qos import COMMAND_QUEUE_BATCHES
+    from firmware_bridge.bus.router import RouterConfig
+
+    configs = [SessionProfile().zenoh_config(rendezvous=True),
+               SessionProfile().zenoh_config(rendezvous=False),
+               RouterConfig(listen=("tcp/127.0.0.1:7449",)).zenoh_config()]
+    for config in configs:
+        sizes = json.loads(config.get_json("transport/link/tx/queue/size"))
+        for priority, batches in COMMAND_QUEUE_BATCHES.items():
+            assert sizes[priority.value] == batches >= 4

@@ -10,6 +10,7 @@ Base Control when commands stop: stopping is the driver's job.
 from __future__ import annotations
 
 import math
+import queue
 import threading
 import time
 from collections import deque
@@ -74,6 +75,13 @@ class VirtualKobuki(EmulatedDevice):
         self.frames_sent = 0
         #: Fault injection: while set, the robot goes silent (a hung firmware).
         self.silent = threading.Event()
+        #: Fault injection: bytes written onto the line before the next feedback frame (noise).
+        self._noise: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+
+    def inject_noise(self, data: bytes) -> None:
+        """Put `data` on the line just before the next feedback frame, as electrical noise or a
+        half-sent frame would."""
+        self._noise.put(data)
 
     @property
     def path(self) -> str:
@@ -88,6 +96,8 @@ class VirtualKobuki(EmulatedDevice):
             self._handle_commands(self.pty.read(timeout=0.0))
             readings = self.body.advance(self.config.period_s)
             self._elapsed_ms += self.config.period_s * 1000.0
+            while not self._noise.empty():
+                self.pty.write(self._noise.get_nowait())
             if not self.silent.is_set():
                 self.pty.write(self._feedback_packet(readings))
                 self.frames_sent += 1

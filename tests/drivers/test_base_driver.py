@@ -169,3 +169,30 @@ def test_a_missing_device_is_reported_and_retried(tmp_path: Path, start_driver, 
         assert any("does not exist" in f and "udev rule" in f for f in item.message.faults)
         with VirtualKobuki(VirtualKobukiConfig(link=tmp_path / "kobuki")):
             assert wait_for(lambda: latest_link(status) is LinkState.ALIVE, 15)
+
+
+def test_garbage_on_the_serial_line_is_counted_and_the_packets_after_it_still_drive(base: Base,
+                                                                                     profile) -> None:
+    """Random bytes, fake headers and cut frames between the firmware's feedback frames: the
+    driver keeps running, counts what it skipped, publishes odometry from the good frames, and
+    still obeys commands."""
+    import random
+
+    rng = random.Random(7)
+    odometry = base.node.subscribe(Topic.BASE_ODOMETRY, capacity=1000)
+    before = base.status_where(lambda s: "bytes_skipped" in s.counters).counters
+    frame = base.robot._feedback_packet(base.robot.body.advance(0.0))
+    for _ in range(60):
+        noise = rng.choice([bytes(rng.randrange(256) for _ in range(rng.randrange(1, 80))),
+                            b"\xaa\x55" + bytes(rng.randrange(256) for _ in range(rng.randrange(0, 20))),
+                            frame[:rng.randrange(3, len(frame) - 1)],  # a frame cut short
+                            frame[:-1] + bytes([frame[-1] ^ 0xFF])])  # a frame with a bad checksum
+        base.robot.inject_noise(noise)
+        time.sleep(0.02)
+    received = [i for i in iter(lambda: odometry.recv(0), None)]  # what came during the noise
+    assert len(received) > 20  # the good frames between the noise still made odometry
+    after = base.status_where(lambda s: s.counters["bytes_skipped"] > before["bytes_skipped"]).counters
+    assert after["checksum_errors"] > before["checksum_errors"]
+    assert after["packets"] > before["packets"]
+    base.drive(0.2, 0.0, 1.0)
+    assert base.speed > 0  # commands still work after all that

@@ -38,6 +38,8 @@ class Benchmark:
     about: str
     arguments: tuple[str, ...] = ()  # for a full run (a quick one adds --quick instead)
     timeout_s: float = 900.0
+    #: Run only when named (`--only`): too long for every run; its recorded figures still show.
+    on_request: bool = False
 
 
 SUITE: tuple[Benchmark, ...] = (
@@ -52,6 +54,8 @@ SUITE: tuple[Benchmark, ...] = (
     Benchmark("recorder", "bench_recorder.py", "recorder throughput against the live data rate",
               arguments=("--seconds", "120")),
     Benchmark("scaling", "bench_scaling.py", "perception at 160/224/320 px, the twin with 1/2/4 people"),
+    Benchmark("soak", "soak.py", "10 minutes of twin, drivers, agent and recorder: memory, rates, loss",
+              timeout_s=1200.0, on_request=True),
 )
 
 
@@ -73,7 +77,7 @@ def select(names: tuple[str, ...] | None) -> tuple[Benchmark, ...]:
         raise SuiteError(f"no benchmarks folder at {BENCHMARKS}: `ease bench` runs from a checkout of "
                          "the repository")
     if not names:
-        return SUITE
+        return tuple(b for b in SUITE if not b.on_request)
     known = {b.name: b for b in SUITE}
     unknown = [n for n in names if n not in known]
     if unknown:

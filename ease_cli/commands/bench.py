@@ -15,7 +15,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--quick", action="store_true",
                         help="a smoke run: short, and no results or summary written")
-    names = ", ".join(b.name for b in SUITE)
+    names = ", ".join(b.name + (" (only when named)" if b.on_request else "") for b in SUITE)
     parser.add_argument("--only", metavar="A,B", help=f"comma-separated, from {names}")
     parser.add_argument("--json", action="store_true",
                         help='print {NAME: {"value", "baseline", "ratio", "unit", "target", "met"}} '

@@ -52,6 +52,15 @@ def test_unknown_benchmarks_are_explained() -> None:
     assert all(b.name in done.stderr for b in SUITE)
 
 
+def test_a_plain_run_leaves_out_what_runs_only_on_request() -> None:
+    from ease_cli.bench_suite import select
+
+    on_request = {b.name for b in SUITE if b.on_request}
+    assert on_request == {"soak"}  # ten minutes: only when named
+    assert not on_request & {b.name for b in select(None)}
+    assert [b.name for b in select(("soak",))] == ["soak"]
+
+
 def test_figures_are_read_from_a_record_and_failures_reach_the_summary(tmp_path: Path) -> None:
     headline = {"value": 2.0, "baseline": 1.0, "ratio": 2.0, "unit": "x", "target": 1.5, "met": True}
     record = {"a": {**headline, "p99": 3}, "details": {"value": 1.0}, "machine": {"cpus": 2}}

@@ -114,9 +114,15 @@ def test_bad_config_is_explained(tmp_path: Path, text: str, error: str) -> None:
     assert "Traceback" not in result.stderr
 
 
-def test_robot_profile_is_refused_with_a_reason() -> None:
+def test_the_robot_profile_without_its_router_and_identity_is_refused_with_a_reason(tmp_path: Path) -> None:
     result = ease("echo", "base/odometry", "--profile", "robot", "--timeout", "1")
-    assert result.returncode == 2 and "security issue" in result.stderr
+    assert result.returncode == 2 and "needs the robot's router and this node's identity" in result.stderr
+    config = tmp_path / "robot.toml"
+    config.write_text('[bus]\nprofile = "robot"\nrouter = "tcp/127.0.0.1:1"\nidentity = "pilot"\n')
+    result = ease("echo", "base/odometry", "--config", str(config))
+    assert result.returncode == 2 and "unknown identity 'pilot'" in result.stderr
+    result = ease("sim", "--profile", "robot", "--duration", "1")
+    assert result.returncode == 2 and "use the local profile" in result.stderr
 
 
 def test_the_sim_summary_reads_as_text() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -146,7 +147,7 @@ def test_every_session_gives_the_command_priorities_room_for_a_burst() -> None:
 
     configs = [SessionProfile().zenoh_config(rendezvous=True),
                SessionProfile().zenoh_config(rendezvous=False),
-               RouterConfig(listen=("tcp/127.0.0.1:7449",)).zenoh_config()]
+               RouterConfig(listen=("tcp/127.0.0.1:7449",), users_file=Path("users.txt")).zenoh_config()]
     for config in configs:
         sizes = json.loads(config.get_json("transport/link/tx/queue/size"))
         for priority, batches in COMMAND_QUEUE_BATCHES.items():

@@ -165,10 +165,10 @@ def main() -> None:
         loss, recorded = recorder_loss(mcap)
     camera_frames = (counts["camera_last_seq"] or 0) - (counts["camera_first_seq"] or 0) + 1
     growth = {name: round(growth_mb_per_min(samples), 3) for name, samples in memory.items()}
-    worst = max(growth.values(), key=abs) if growth else 0.0
+    worst = max(growth.values(), default=0.0)  # shrinking is not a leak
     lost = sum(loss.values())
     record = {
-        "soak_memory_growth": figure(abs(worst), GROWTH_TARGET_MB_MIN,
+        "soak_memory_growth": figure(max(0.0, worst), GROWTH_TARGET_MB_MIN,
                                      "MB/min, the fastest-growing process after the first 2 min (baseline: "
                                      "the 1 MB/min bound)", 1.0, higher_is_better=False,
                                      minutes=round(elapsed / 60, 1)),

@@ -97,3 +97,25 @@ def test_the_agent_profile_folds_py_spy_samples_of_a_live_agent() -> None:
     assert share["EaseAgent.step"] > 0.3 and 0 < share["Session.run"] <= share["Perception.step"]
     assert not set(share) & {"<module>", "Thread._bootstrap"}  # start-up frames are left out
     assert record["cpu_share_of_a_core"]["agent"] > 0.1 and "twin" in record["cpu_share_of_a_core"]
+
+
+def test_the_soak_measures_growth_after_start_up_and_finds_missing_sequence_numbers(tmp_path: Path) -> None:
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import soak
+
+    from firmware_bridge.bus.messages import Header, VelocityCommand
+    from firmware_bridge.bus.topics import Topic, spec
+    from firmware_bridge.record.mcap_file import McapFile
+
+    # A process that allocates 300 MB at start and then grows 0.5 MB a minute.
+    samples = [(t, (300.0 if t > 20 else 10.0) + 0.5 * t / 60) for t in range(0, 600, 10)]
+    assert abs(soak.growth_mb_per_min(samples) - 0.5) < 1e-6
+    assert abs(soak.growth_mb_per_min([(t, 100.0) for t in range(0, 600, 10)])) < 1e-9
+    # A recording with sequence numbers 3 and 7 of ten missing.
+    command = spec(Topic.BASE_CMD_VEL)
+    out = McapFile(tmp_path / "soak.mcap", {"test": "soak"})
+    for seq in (s for s in range(10) if s not in (3, 7)):
+        message = VelocityCommand(header=Header(stamp_ns=seq + 1, seq=seq), linear_x=0.1, angular_z=0.0)
+        out.write(command, command.key("locobot"), command.encode(message), seq + 1, seq + 1, seq)
+    out.finish()
+    assert soak.recorder_loss(tmp_path / "soak.mcap") == ({"base/cmd_vel": 2}, 8)

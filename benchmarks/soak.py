@@ -129,8 +129,11 @@ def main() -> None:
             velocity = node.subscribe(Topic.BASE_CMD_VEL, capacity=4096)
             camera = node.subscribe(Topic.CAMERA_COLOR, newest_only=True)
             for name, command in commands.items():
-                processes[name] = subprocess.Popen(command, env=env, stdout=subprocess.PIPE,
-                                                   stderr=subprocess.DEVNULL, text=True)
+                # Only the agent's stdout is read (its final status, at the end): the others' would
+                # fill an unread pipe over a long soak and block them.
+                out = subprocess.PIPE if name == "agent" else subprocess.DEVNULL
+                processes[name] = subprocess.Popen(command, env=env, stdout=out, stderr=subprocess.DEVNULL,
+                                                   text=True)
                 time.sleep(3.0 if name != "agent" else 0.0)
             counts = {"commands": 0, "camera_first_seq": None, "camera_last_seq": None}
             started = time.monotonic()

@@ -27,3 +27,8 @@ def load_optimiser_state(optimiser: torch.optim.Optimizer, state: dict) -> None:
     optimiser.load_state_dict(state)
     for group, (fused, foreach) in zip(optimiser.param_groups, kernel, strict=True):
         group["fused"], group["foreach"] = fused, foreach
+        if fused:  # the fused kernel keeps `step` beside the parameter, as a float32 tensor
+            for parameter in group["params"]:
+                held = optimiser.state.get(parameter, {})
+                if isinstance(held.get("step"), torch.Tensor):
+                    held["step"] = held["step"].to(device=parameter.device, dtype=torch.float32)

@@ -27,9 +27,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force", action="store_true", help="replace a CA already in --out")
 
 
-def _router_toml(endpoint: str, passwords: bool) -> str:
-    lines = ["[router]", f'listen = ["{endpoint}"]', 'ca = "ca.pem"', 'certificate = "router.pem"',
-             'private_key = "router.key"']
+def _router_toml(robot: str, endpoint: str, passwords: bool) -> str:
+    # The robot's name sets the keys the access control covers: the router must share it.
+    lines = ["[bus]", f'robot = "{robot}"', "", "[router]", f'listen = ["{endpoint}"]', 'ca = "ca.pem"',
+             'certificate = "router.pem"', 'private_key = "router.key"']
     if passwords:
         lines.append('users_file = "users.txt"')
     return "\n".join(lines) + "\n"
@@ -78,11 +79,11 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         _write_secret(out / "users.txt", "".join(f"{i}:{p}\n" for i, p in passwords.items()))
         for identity, password in passwords.items():
             _write_secret(out / f"{identity}.password", password + "\n")
-    (out / "router.toml").write_text(_router_toml(endpoint, args.passwords))
+    (out / "router.toml").write_text(_router_toml(bus.robot, endpoint, args.passwords))
     print(f"ease certs: wrote the CA, the router's certificate (for {', '.join(hosts)}) and "
           f"{len(identities)} client certificate(s) to {out}\n")
     print(f"# on the robot: ease router --config {out / 'router.toml'}\n# {out / 'router.toml'}")
-    print(_router_toml(endpoint, args.passwords))
+    print(_router_toml(bus.robot, endpoint, args.passwords))
     for identity in identities:
         path = out / f"{identity.value}.toml"
         path.write_text(_client_toml(bus.robot, endpoint, identity.value, args.passwords))

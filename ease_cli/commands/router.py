@@ -58,7 +58,9 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
           f"by {ways}; access control on, default deny", flush=True)
     stop = threading.Event()
     if args.duration is not None:
-        threading.Timer(args.duration, stop.set).start()
+        timer = threading.Timer(args.duration, stop.set)
+        timer.daemon = True  # a stop before the duration must not wait for it
+        timer.start()
     try:
         router.run(stop)
     except KeyboardInterrupt:

@@ -96,8 +96,10 @@ def open_robot_session(profile: SessionProfile) -> zenoh.Session:
             raise ProfileError(f"the router at {profile.router} refused {credentials.identity!r}: {problem} "
                                f"(Zenoh said: {detail})") from None
         if credentials.password_file is not None:
-            problem = (f"the password in {credentials.password_file} is not the one the router's users file "
-                       f"holds for {credentials.identity!r}, or the router has no such user")
+            problem = (f"most likely the password in {credentials.password_file} is not the one the router's "
+                       f"users file holds for {credentials.identity!r}, or the router has no such user")
+            if protocol == "tcp":
+                problem += f" (or {host}:{port} is not the router's tcp/ endpoint but its tls/ one)"
         else:
             problem = (f"the router wants a password for {credentials.identity!r} and this node has no "
                        "password file")

@@ -47,6 +47,10 @@ class RouterConfig:
         if self.tls and None in (self.ca, self.certificate, self.private_key):
             raise ProfileError("a tls/ endpoint needs ca, certificate and private_key "
                                "(`ease certs` makes them)")
+        if self.tls and self.users_file is not None and any(e.startswith("tcp/") for e in self.listen):
+            raise ProfileError("with client certificates and passwords both, the router matches each client "
+                               "by both, and a tcp/ endpoint carries no certificate: its clients could do "
+                               "nothing. Listen on tls/ only, or use passwords alone")
         if not self.tls and self.users_file is None:
             raise ProfileError("the router would not know who connects: listen on tls/ with client "
                                "certificates, or give a users_file, or both")

@@ -7,9 +7,11 @@ From these two the router's Zenoh access-control table is built, default deny, a
 its own publishers against the same table before it declares them, so a refused publication is
 explained at once instead of being dropped by the router without a word.
 
-Every identity may subscribe to everything of its robot and announce its own liveliness token;
-only the agent (and an operator, for the emergency stop) may publish commands; drivers and the
-twin publish their sensors; a viewer (the recorder, `ease echo`, a workstation) only listens.
+Every identity may subscribe to everything of its robot; it may announce the liveliness tokens
+of its own nodes only (`NODES`: the agent decides whether a base is alive from the drivers' and
+the twin's tokens, so a viewer must not be able to pose as one); only the agent (and an operator,
+for the emergency stop) may publish commands; drivers and the twin publish their sensors; a
+viewer (the recorder, `ease echo`, a workstation) only listens.
 """
 
 from __future__ import annotations
@@ -38,6 +40,16 @@ PUBLISHERS: dict[Role, frozenset[Identity]] = {
     Role.AGENT: frozenset({Identity.AGENT}),
     Role.SAFETY: frozenset({Identity.AGENT, Identity.OPERATOR}),
     Role.TWIN: frozenset({Identity.TWIN}),
+}
+
+
+#: The node names each identity runs (their liveliness tokens, `<robot>/node/<name>`).
+NODES: dict[Identity, tuple[str, ...]] = {
+    Identity.AGENT: ("agent",),
+    Identity.DRIVERS: ("base_driver", "arm_driver", "camera_driver", "emulated_robot"),
+    Identity.TWIN: ("twin",),
+    Identity.OPERATOR: ("operator",),
+    Identity.VIEWER: ("recorder", "replay", "viewer"),
 }
 
 
@@ -93,9 +105,11 @@ def access_control(robot: str, *, by_username: bool, by_certificate: bool) -> di
     everything = [f"{robot}/**"]
     rules: list[dict[str, Any]] = [
         {"id": "listen", "permission": "allow", "flows": ["ingress", "egress"],
-         "messages": ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query",
-                      "liveliness_token"],
+         "messages": ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
          "key_exprs": everything},
+        # Everyone hears every token; the router announces them onwards (egress) ...
+        {"id": "hear-tokens", "permission": "allow", "flows": ["egress"], "messages": ["liveliness_token"],
+         "key_exprs": [topics.nodes_selector(robot)]},
         {"id": "receive", "permission": "allow", "flows": ["egress"], "messages": ["put", "delete"],
          "key_exprs": everything},
     ]
@@ -107,7 +121,11 @@ def access_control(robot: str, *, by_username: bool, by_certificate: bool) -> di
         if by_certificate:
             subject["cert_common_names"] = [identity.value]
         subjects.append(subject)
-        granted = ["listen", "receive"]
+        granted = ["listen", "receive", "hear-tokens", f"announce-{identity.value}"]
+        # ... but each identity may declare only its own nodes' tokens (ingress).
+        rules.append({"id": f"announce-{identity.value}", "permission": "allow", "flows": ["ingress"],
+                      "messages": ["liveliness_token"],
+                      "key_exprs": [topics.node_token_key(robot, name) for name in NODES[identity]]})
         if keys := [topics.spec(t).key(robot) for t in published_by(identity)]:
             rules.append({"id": f"publish-{identity.value}", "permission": "allow", "flows": ["ingress"],
                           "messages": ["put", "delete"], "key_exprs": keys})

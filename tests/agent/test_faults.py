@@ -92,16 +92,18 @@ def test_the_camera_goes_and_comes_back_then_a_killed_agent_leaves_the_base_stop
         assert agent.process.poll() is None
 
         # The agent is killed outright while the base moves: no last stop is ever sent.
+        base_status = node.subscribe(Topic.BASE_STATUS, capacity=20)
+        before = latest(base_status, 3.0)
+        assert before is not None
         os.kill(agent.process.pid, signal.SIGKILL)
         killed_at = time.monotonic()
-        base_status = node.subscribe(Topic.BASE_STATUS, capacity=20)
         rest_s = seconds_until_still(odometry, killed_at)
         # The watchdog commands the stop at WATCHDOG_S; the rest is the base's deceleration limit
         # and the odometry's own filtering.
         print(f'killed: at rest after {rest_s:.2f} s')
         assert rest_s < WATCHDOG_S + 1.5, rest_s
         stopped = latest(base_status, 3.0)
-        assert stopped is not None and stopped.counters["watchdog_stops"] >= 1
+        assert stopped is not None and stopped.counters["watchdog_stops"] > before.counters["watchdog_stops"]
 
 
 @pytest.mark.timeout(300)

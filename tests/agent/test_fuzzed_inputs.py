@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 import pytest
 import zenoh
 from fuzz import bad_payload, refused
@@ -14,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from waiting import wait_for
 
-from firmware_bridge.bus.messages import AgentState
+from firmware_bridge.bus.messages import AgentState, RawImage
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic, spec
 
@@ -56,3 +57,13 @@ def test_bad_inputs_never_make_the_agent_move_or_fall_over(spawn, profile, small
         for topic in INPUTS:  # each subscription logged its own, naming the topic
             assert topic.value in agent.stderr_text(), topic
         assert "Traceback" not in agent.stderr_text() and sent[0] >= 120
+        # The same agent takes good frames after all that (so "none processed" above meant refused).
+        camera = node.publisher(Topic.CAMERA_COLOR)
+        frame = RawImage.from_array(np.full((224, 224, 3), 90, dtype=np.uint8))
+        for _ in range(30):
+            camera.publish(frame)
+            time.sleep(1 / 30)
+        def processed() -> bool:
+            return any(i.message.frames_processed > 0 for i in iter(lambda: status.recv(0.2), None))
+
+        assert wait_for(processed, 10), agent.stderr_text()[-2000:]

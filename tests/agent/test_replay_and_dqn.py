@@ -73,3 +73,31 @@ def test_td_updates_fit_the_bootstrapped_target() -> None:
     # The target network follows the online one only at sync points.
     assert all(torch.equal(a, b) for a, b in zip(learner.online.state_dict().values(),
                                                  learner.target.state_dict().values(), strict=True))
+
+
+def test_an_optimiser_state_saved_without_the_fused_kernel_loads_into_a_fused_one() -> None:
+    """Older checkpoints hold plain Adam's state; loading it must keep the fused kernel (torch's
+    load_state_dict would take the file's option) and go on stepping exactly as plain Adam."""
+    import copy
+
+    from ease_agent.optim import adam, load_optimiser_state
+
+    torch.manual_seed(0)
+    plain_model, fused_model = torch.nn.Linear(4, 2), torch.nn.Linear(4, 2)
+    fused_model.load_state_dict(plain_model.state_dict())
+    plain = torch.optim.Adam(plain_model.parameters(), lr=1e-2)
+    data = torch.randn(8, 4)
+    for _ in range(3):
+        plain.zero_grad()
+        plain_model(data).square().sum().backward()
+        plain.step()
+    fused_model.load_state_dict(plain_model.state_dict())
+    fused = adam(fused_model.parameters(), 1e-2)
+    load_optimiser_state(fused, copy.deepcopy(plain.state_dict()))  # as from a file: no shared tensors
+    assert all(group["fused"] for group in fused.param_groups)
+    for optimiser, model in ((plain, plain_model), (fused, fused_model)):
+        optimiser.zero_grad()
+        model(data).square().sum().backward()
+        optimiser.step()
+    for a, b in zip(plain_model.parameters(), fused_model.parameters(), strict=True):
+        assert torch.allclose(a, b, atol=1e-6)

@@ -88,6 +88,7 @@ def test_ease_certs_issues_what_each_side_needs(robot_files: tuple[Path, int]) -
     users = dict(line.split(":", 1) for line in (folder / "users.txt").read_text().split())
     assert set(users) == set(security.Identity) and len(set(users.values())) == len(users)
     assert load_config(folder / "router.toml")["router"]["users_file"] == "users.txt"
+    assert load_config(folder / "router.toml")["bus"]["robot"] == "locobot"  # the keys its table covers
     again = _ease("certs", "--out", str(folder))
     assert again.returncode == 2 and "already holds a CA" in again.stderr  # never overwritten silently
 
@@ -101,7 +102,12 @@ def test_the_access_table_follows_the_registry_and_denies_by_default() -> None:
     assert spec(Topic.BASE_ODOMETRY).key("locobot") in rules["publish-drivers"]["key_exprs"]
     assert "publish-viewer" not in rules  # a viewer only listens
     viewer = next(p for p in table["policies"] if p["subjects"] == ["viewer"])
-    assert viewer["rules"] == ["listen", "receive"]
+    assert viewer["rules"] == ["listen", "receive", "hear-tokens", "announce-viewer"]
+    # Liveliness: only a node's own identity may declare its token (no viewer posing as a driver).
+    assert "liveliness_token" not in rules["listen"]["messages"]
+    assert rules["announce-drivers"]["key_exprs"] == [f"locobot/node/{n}" for n in security.NODES[
+        security.Identity.DRIVERS]]
+    assert "locobot/node/base_driver" not in rules["announce-viewer"]["key_exprs"]
     assert security.may_publish("operator", Topic.SAFETY_ESTOP) and not security.may_publish("operator",
                                                                                             Topic.BASE_CMD_VEL)
     assert not security.may_publish("nobody", Topic.AGENT_STATUS)
@@ -138,11 +144,24 @@ def test_only_the_agent_drives_and_a_viewer_only_listens(robot_files: tuple[Path
                 time.sleep(0.02)
             time.sleep(1.0)
             assert len(driver.lines) - 1 == from_agent  # nothing of the viewer's reached the driver
+            assert driver.process.poll() is None  # (and the driver is still there to receive)
             with Node("ease_agent", profile=profile_of(folder)("agent")) as agent_node:
                 publisher = agent_node.publisher(Topic.BASE_CMD_VEL)
                 time.sleep(1.0)
                 publisher.publish(VelocityCommand(linear_x=0.1, angular_z=0.0, source="ease_agent"))
                 assert listening.recv(5.0) is not None  # the viewer hears the agent
+                assert wait_for(lambda: len(driver.lines) - 1 == from_agent + 1, 5)  # and so does the driver
+        # The drivers' identity may not command the base either, even going around its node.
+        with Node("base_driver", profile=profile_of(folder)("drivers")) as drivers:
+            with pytest.raises(security.AccessDenied, match="only for agent"):
+                drivers.publisher(Topic.BASE_CMD_VEL)
+            raw = drivers.session.declare_publisher(spec(Topic.BASE_CMD_VEL).key("locobot"))
+            time.sleep(1.0)
+            for _ in range(20):
+                raw.put(command)
+                time.sleep(0.02)
+            time.sleep(1.0)
+            assert len(driver.lines) - 1 == from_agent + 1
     finally:
         driver.stop()
         if agent is not None:
@@ -183,7 +202,7 @@ def test_refused_sessions_say_why(robot_files: tuple[Path, int], start_router: C
     # And the command line says the same, without a traceback.
     done = _ease("echo", "base/cmd_vel", "--count", "1", "--config", str(folder / "agent.toml"),
                  "--timeout", "1")
-    assert done.returncode in (0, 1), done.stderr  # it joined: nothing was published, so it timed out
+    assert done.returncode == 1 and "no message on" in done.stderr, done.stderr  # joined; nothing came
     bad = folder / "agent-wrong-password.toml"  # beside the files it names, as a deployment keeps them
     bad.write_text((folder / "agent.toml").read_text().replace('"agent.password"', f'"{wrong}"'))
     refused = _ease("echo", "base/cmd_vel", "--count", "1", "--config", str(bad))
@@ -203,6 +222,11 @@ def test_router_configs_that_cannot_work_are_refused_with_the_reason(tmp_path: P
     config.write_text('[router]\nlisten = ["tcp/127.0.0.1:7449"]\nusers_file = "users.txt"\n')
     done = _ease("router", "--config", str(config))
     assert done.returncode == 2 and "unknown identities ['robber']" in done.stderr
+    config.write_text('[router]\nlisten = ["tls/127.0.0.1:7449", "tcp/127.0.0.1:7450"]\n'
+                      'users_file = "users.txt"\nca = "ca.pem"\ncertificate = "router.pem"\n'
+                      'private_key = "router.key"\n')
+    done = _ease("router", "--config", str(config))
+    assert done.returncode == 2 and "a tcp/ endpoint carries no certificate" in done.stderr
 
 
 @pytest.mark.timeout(240)

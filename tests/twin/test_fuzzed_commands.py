@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from waiting import wait_for
 
-from firmware_bridge.bus.messages import JointCommand, PanTiltCommand
+from firmware_bridge.bus.messages import JointCommand, PanTiltCommand, VelocityCommand
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic, spec
 
@@ -93,4 +93,10 @@ def test_bad_commands_never_move_the_twin_and_each_is_counted(spawn, profile) ->
         assert malformed == sent["malformed"]
         assert arm.counters["rejected_commands"] == sent["refused_by_the_robot"]
         assert not base.estop_latched  # a malformed e-stop neither engaged nor released anything
+        # The same twin obeys a good command after all that (so "did not move" above meant refused).
+        commands = node.publisher(Topic.BASE_CMD_VEL)
+        for _ in range(20):
+            commands.publish(VelocityCommand(linear_x=0.0, angular_z=0.5, source="test"))
+            time.sleep(0.05)
+        assert abs(latest(odometry).theta - pose.theta) > 0.05
     assert "Traceback" not in twin.stderr_text()

@@ -241,8 +241,11 @@ class JsonMessage:
         (a tenth of the twin's CPU went on it); only a document it refuses goes to jsonschema,
         whose best_match names the error as precisely as before (the two are tested to agree).
         """
-        if cls._fast_validator().is_valid(document):
-            return None
+        try:
+            if cls._fast_validator().is_valid(document):
+                return None
+        except ValueError:  # a value jsonschema-rs cannot represent (an int subclass): ask jsonschema
+            pass
         error = jsonschema.exceptions.best_match(cls._validator().iter_errors(document))
         return None if error is None else _describe(error)
 

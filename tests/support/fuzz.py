@@ -1,11 +1,17 @@
 """Hypothesis strategies for bad bus payloads, shared by the tests that fuzz real subscribers:
 random bytes, truncated and oversized payloads, another topic's payload (a wrong schema), and
-non-finite numbers. Each strategy yields (topic, payload) for the given topics."""
+non-finite numbers. Each strategy yields (topic, payload) for the given topics. `RawPutter` and
+`put_bad_payloads` put them on the bus, as the tests of each subscribing process do."""
 
 from __future__ import annotations
 
 import json
+import time
+from collections import Counter
+from collections.abc import Iterable
 
+import zenoh
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from samples import sample_messages
 
@@ -48,7 +54,8 @@ def bad_payload(draw: st.DrawFn, topics: list[Topic]) -> tuple[Topic, bytes]:
     elif kind == "oversized":
         payload = valid + b" " * (_limit(topic) + 1 - len(valid))
     elif kind == "wrong_schema":
-        other = draw(st.sampled_from([t for t in OTHER_TOPICS if t != topic]))
+        # Another message type: two topics can share one (camera and arm status are both DriverStatus).
+        other = draw(st.sampled_from([t for t in OTHER_TOPICS if spec(t).message is not spec(topic).message]))
         payload = spec(other).encode(SAMPLES[other])
     else:
         payload = _non_finite(topic, draw)
@@ -62,3 +69,39 @@ def refused(topic: Topic, payload: bytes) -> bool:
     except InvalidMessageError:
         return True
     return False
+
+
+class RawPutter:
+    """Raw Zenoh publishers on the topics' keys, past any node-side check, with BLOCK congestion
+    control so that none is dropped on the way (each one must arrive to be counted)."""
+
+    def __init__(self, node, topics: Iterable[Topic], settle_s: float = 1.0) -> None:  # type: ignore[no-untyped-def]
+        self.publishers = {t: node.session.declare_publisher(spec(t).key(node.robot),
+                                                             congestion_control=zenoh.CongestionControl.BLOCK)
+                           for t in topics}
+        #: Payloads put per topic name, of those the codec refuses.
+        self.malformed: Counter[str] = Counter()
+        time.sleep(settle_s)  # let the subscribers' interest reach us
+
+    def put(self, topic: Topic, payload: bytes) -> None:
+        self.publishers[topic].put(payload)
+
+    def put_refused(self, payloads: Iterable[tuple[Topic, bytes]], pause_s: float) -> None:
+        """Put payloads the codec refuses (asserted), `pause_s` apart, and count them."""
+        for topic, payload in payloads:
+            assert refused(topic, payload)  # the strategy only makes payloads the codec refuses
+            self.put(topic, payload)
+            self.malformed[topic.value] += 1
+            time.sleep(pause_s)
+
+
+def put_bad_payloads(putter: RawPutter, topics: list[Topic], *, examples: int, min_size: int, max_size: int,
+                     pause_s: float) -> None:
+    """Hypothesis draws `examples` lists of bad payloads for `topics`; each is put on the bus."""
+
+    @settings(max_examples=examples, deadline=None, suppress_health_check=list(HealthCheck))
+    @given(st.lists(bad_payload(topics), min_size=min_size, max_size=max_size))
+    def put_all(payloads: list[tuple[Topic, bytes]]) -> None:
+        putter.put_refused(payloads, pause_s)
+
+    put_all()

@@ -98,7 +98,7 @@ class SessionProfile:
         config.insert_json5(
             "connect/endpoints", json.dumps([] if rendezvous else [self.rendezvous_endpoint])
         )
-        self._common(config)
+        apply_shared_settings(config, self.lease_ms, self.overrides)
         return config
 
     def _client_config(self) -> zenoh.Config:
@@ -119,16 +119,19 @@ class SessionProfile:
         if credentials.password_file is not None:
             config.insert_json5("transport/auth/usrpwd/user", json.dumps(credentials.identity))
             config.insert_json5("transport/auth/usrpwd/password", json.dumps(credentials.password()))
-        self._common(config)
+        apply_shared_settings(config, self.lease_ms, self.overrides)
         return config
 
-    def _common(self, config: zenoh.Config) -> None:
-        for key, value in queue_settings().items():
-            config.insert_json5(key, value)
-        if self.lease_ms is not None:
-            config.insert_json5("transport/link/tx/lease", str(int(self.lease_ms)))
-        for key, value in self.overrides.items():
-            config.insert_json5(key, value)
+
+def apply_shared_settings(config: zenoh.Config, lease_ms: int | None, overrides: dict[str, str]) -> None:
+    """What every session of ours sets, peer, client or router: the command priorities' queue
+    sizes, the link lease (how soon a frozen peer is declared gone), then any overrides."""
+    for key, value in queue_settings().items():
+        config.insert_json5(key, value)
+    if lease_ms is not None:
+        config.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
+    for key, value in overrides.items():
+        config.insert_json5(key, value)
 
 
 def open_session(profile: SessionProfile) -> zenoh.Session:

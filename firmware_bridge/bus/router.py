@@ -16,8 +16,7 @@ from pathlib import Path
 import zenoh
 
 from firmware_bridge.bus import certificates, security
-from firmware_bridge.bus.profiles import ProfileError, check_router_endpoint
-from firmware_bridge.bus.qos import queue_settings
+from firmware_bridge.bus.profiles import ProfileError, apply_shared_settings, check_router_endpoint
 from firmware_bridge.bus.topics import DEFAULT_ROBOT, validate_robot_name
 
 
@@ -89,12 +88,7 @@ class RouterConfig:
         table = security.access_control(self.robot, by_username=self.users_file is not None,
                                         by_certificate=self.tls)
         config.insert_json5("access_control", json.dumps(table))
-        for key, value in queue_settings().items():
-            config.insert_json5(key, value)
-        if self.lease_ms is not None:
-            config.insert_json5("transport/link/tx/lease", str(int(self.lease_ms)))
-        for key, value in self.overrides.items():
-            config.insert_json5(key, value)
+        apply_shared_settings(config, self.lease_ms, self.overrides)
         return config
 
 

@@ -9,15 +9,12 @@ import time
 
 import numpy as np
 import pytest
-import zenoh
-from fuzz import bad_payload, refused
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from fuzz import RawPutter, put_bad_payloads
 from waiting import wait_for
 
 from firmware_bridge.bus.messages import AgentState, RawImage
 from firmware_bridge.bus.node import Node
-from firmware_bridge.bus.topics import Topic, spec
+from firmware_bridge.bus.topics import Topic
 
 INPUTS = [Topic.CAMERA_COLOR, Topic.BASE_SENSORS, Topic.SAFETY_ESTOP]
 
@@ -29,22 +26,8 @@ def test_bad_inputs_never_make_the_agent_move_or_fall_over(spawn, profile, small
         status = node.subscribe(Topic.AGENT_STATUS, capacity=100)
         agent = spawn("agent", "--checkpoint", str(small_checkpoint), ease=True)
         agent.wait_ready(150)
-        publishers = {t: node.session.declare_publisher(spec(t).key(node.robot),
-                                                        congestion_control=zenoh.CongestionControl.BLOCK)
-                      for t in INPUTS}
-        time.sleep(1.0)
-        sent = [0]
-
-        @settings(max_examples=6, deadline=None, suppress_health_check=list(HealthCheck))
-        @given(st.lists(bad_payload(INPUTS), min_size=20, max_size=50))
-        def put_all(payloads: list[tuple[Topic, bytes]]) -> None:
-            for topic, payload in payloads:
-                assert refused(topic, payload)
-                publishers[topic].put(payload)
-                sent[0] += 1
-                time.sleep(0.01)
-
-        put_all()
+        putter = RawPutter(node, INPUTS)
+        put_bad_payloads(putter, INPUTS, examples=6, min_size=20, max_size=50, pause_s=0.01)
         time.sleep(1.5)
         assert agent.process.poll() is None, agent.stderr_text()[-3000:]
         received = [i.message for i in iter(lambda: commands.recv(0), None)]
@@ -56,7 +39,7 @@ def test_bad_inputs_never_make_the_agent_move_or_fall_over(spawn, profile, small
         assert wait_for(lambda: "rejected" in agent.stderr_text(), 5)
         for topic in INPUTS:  # each subscription logged its own, naming the topic
             assert topic.value in agent.stderr_text(), topic
-        assert "Traceback" not in agent.stderr_text() and sent[0] >= 120
+        assert "Traceback" not in agent.stderr_text() and putter.malformed.total() >= 120
         # The same agent takes good frames after all that (so "none processed" above meant refused).
         camera = node.publisher(Topic.CAMERA_COLOR)
         frame = RawImage.from_array(np.full((224, 224, 3), 90, dtype=np.uint8))

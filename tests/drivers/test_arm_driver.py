@@ -114,35 +114,16 @@ def test_fuzzed_joint_and_pan_tilt_payloads_move_nothing_and_each_is_counted(arm
     """Random bytes, cut and oversized payloads, other topics' payloads and non-finite numbers on
     the arm's two command keys, from a raw Zenoh publisher: the driver keeps running, no servo
     moves, and its status counts every one of them as malformed."""
-    import zenoh
-    from fuzz import bad_payload, refused
-    from hypothesis import HealthCheck, given, settings
-    from hypothesis import strategies as st
-
-    from firmware_bridge.bus.topics import spec
+    from fuzz import RawPutter, put_bad_payloads
 
     node, states, driver = arm
     status = node.subscribe(Topic.ARM_STATUS, newest_only=True)
     before = latest_positions(states)
     keys = [Topic.ARM_JOINT_COMMAND, Topic.PAN_TILT_COMMAND]
-    publishers = {t: node.session.declare_publisher(spec(t).key(node.robot),
-                                                    congestion_control=zenoh.CongestionControl.BLOCK)
-                  for t in keys}
-    time.sleep(1.0)
-    sent = [0]
-
-    @settings(max_examples=5, deadline=None, suppress_health_check=list(HealthCheck))
-    @given(st.lists(bad_payload(keys), min_size=20, max_size=40))
-    def put_all(payloads: list[tuple[Topic, bytes]]) -> None:
-        for topic, payload in payloads:
-            assert refused(topic, payload)
-            publishers[topic].put(payload)
-            sent[0] += 1
-            time.sleep(0.005)
-
-    put_all()
+    putter = RawPutter(node, keys)
+    put_bad_payloads(putter, keys, examples=5, min_size=20, max_size=40, pause_s=0.005)
     counted = wait_for(lambda: (item := status.recv(timeout=1.5)) is not None
-                       and item.message.counters["malformed_commands"] == sent[0], 10)
+                       and item.message.counters["malformed_commands"] == putter.malformed.total(), 10)
     assert counted, driver.stderr_text()[-2000:]
     after = latest_positions(states)
     assert max(abs(after[name] - before[name]) for name in before) < 0.01

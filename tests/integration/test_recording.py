@@ -280,38 +280,21 @@ def test_fuzzed_payloads_on_every_topic_are_refused_counted_and_kept_out_of_the_
     """The recorder subscribes to every topic: bad payloads on each (random, cut, oversized,
     another topic's, non-finite) are refused and counted per topic, none is written, and the file
     it leaves is complete."""
-    import zenoh
-    from fuzz import bad_payload, refused
-    from hypothesis import HealthCheck, given, settings
-    from hypothesis import strategies as st
+    from fuzz import RawPutter, put_bad_payloads
 
     from firmware_bridge.bus.node import Node
 
     out = tmp_path / "fuzzed.mcap"
     recorder = spawn("record", "--out", str(out), "--json", "--no-progress", ease=True)
     recorder.wait_ready(60)
-    sent: dict[str, int] = {}
     with Node("fuzzer", profile=profile, announce=False) as node:
-        publishers = {t: node.session.declare_publisher(spec(t).key(node.robot),
-                                                        congestion_control=zenoh.CongestionControl.BLOCK)
-                      for t in Topic}
-        time.sleep(1.5)
-
-        @settings(max_examples=5, deadline=None, suppress_health_check=list(HealthCheck))
-        @given(st.lists(bad_payload(list(Topic)), min_size=30, max_size=60))
-        def put_all(payloads: list[tuple[Topic, bytes]]) -> None:
-            for topic, payload in payloads:
-                assert refused(topic, payload)
-                publishers[topic].put(payload)
-                sent[topic.value] = sent.get(topic.value, 0) + 1
-                time.sleep(0.005)
-
-        put_all()
+        putter = RawPutter(node, Topic, settle_s=1.5)
+        put_bad_payloads(putter, list(Topic), examples=5, min_size=30, max_size=60, pause_s=0.005)
         time.sleep(1.5)
     recorder.process.send_signal(signal.SIGTERM)
     assert recorder.process.wait(30) == 0, recorder.stderr_text()[-2000:]
     counts = json.loads(recorder.lines[-1])["topics"]
-    assert {t: c["rejected"] for t, c in counts.items() if c["rejected"]} == sent
+    assert {t: c["rejected"] for t, c in counts.items() if c["rejected"]} == dict(putter.malformed)
     assert all(c["messages"] == 0 and c["dropped"] == 0 for c in counts.values())
     assert is_finished(out) and read_back(out)[0] == {}
     assert "Traceback" not in recorder.stderr_text()

@@ -9,8 +9,7 @@ from __future__ import annotations
 import time
 
 import pytest
-import zenoh
-from fuzz import bad_payload, refused
+from fuzz import RawPutter, bad_payload
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from waiting import wait_for
@@ -46,26 +45,18 @@ def test_bad_commands_never_move_the_twin_and_each_is_counted(spawn, profile) ->
         arm_status = node.subscribe(Topic.ARM_STATUS, newest_only=True)
         assert wait_for(lambda: latest(odometry, 0.5) is not None, 90), twin.stderr_text()[-2000:]
         start_pose, start_joints = latest(odometry), latest(joints)
-        # BLOCK, so that none is dropped on the way: each one must arrive to be counted.
-        publishers = {t: node.session.declare_publisher(spec(t).key(node.robot),
-                                                        congestion_control=zenoh.CongestionControl.BLOCK)
-                      for t in COMMANDS}
-        time.sleep(1.0)
-        sent = {"malformed": 0, "refused_by_the_robot": 0}
+        putter = RawPutter(node, COMMANDS)
+        sent = {"refused_by_the_robot": 0}
 
         @settings(max_examples=6, deadline=None, suppress_health_check=list(HealthCheck))
         @given(malformed=st.lists(bad_payload(COMMANDS), min_size=30, max_size=60),
                well_formed=st.lists(UNKNOWN_JOINTS | BEYOND_LIMITS, min_size=3, max_size=8))
         def put_all(malformed: list[tuple[Topic, bytes]], well_formed: list) -> None:  # type: ignore[type-arg]
-            for topic, payload in malformed:
-                assert refused(topic, payload)  # the strategy only makes payloads the codec refuses
-                publishers[topic].put(payload)
-                sent["malformed"] += 1
-                time.sleep(0.005)  # within the subscriptions' queues: every one is taken
+            putter.put_refused(malformed, pause_s=0.005)  # within the subscriptions' queues: all taken
             for command in well_formed:
                 is_joint = isinstance(command, JointCommand)
                 topic = Topic.ARM_JOINT_COMMAND if is_joint else Topic.PAN_TILT_COMMAND
-                publishers[topic].put(spec(topic).encode(command))
+                putter.put(topic, spec(topic).encode(command))
                 sent["refused_by_the_robot"] += 1
 
         put_all()
@@ -79,8 +70,8 @@ def test_bad_commands_never_move_the_twin_and_each_is_counted(spawn, profile) ->
         def counted() -> bool:
             nonlocal base, arm
             base, arm = latest(base_status, 1.5), latest(arm_status, 1.5)
-            return base is not None and arm is not None and \
-                base.counters["rejected_commands"] + arm.counters["malformed_commands"] == sent["malformed"]
+            return base is not None and arm is not None and putter.malformed.total() == \
+                base.counters["rejected_commands"] + arm.counters["malformed_commands"]
 
         base = arm = None
         wait_for(counted, 8.0, poll=0.2)  # statuses come once a second
@@ -90,7 +81,7 @@ def test_bad_commands_never_move_the_twin_and_each_is_counted(spawn, profile) ->
         # malformed ones and the well-formed but impossible ones apart.
         malformed = base.counters["rejected_commands"] + arm.counters["malformed_commands"]
         assert base.counters["rejected_commands"] > 0 and arm.counters["malformed_commands"] > 0
-        assert malformed == sent["malformed"]
+        assert malformed == putter.malformed.total()
         assert arm.counters["rejected_commands"] == sent["refused_by_the_robot"]
         assert not base.estop_latched  # a malformed e-stop neither engaged nor released anything
         # The same twin obeys a good command after all that (so "did not move" above meant refused).

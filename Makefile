@@ -6,8 +6,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PYTEST_ARGS ?=
+# The learning tests run again under each of these torch CPU kernel settings (ATEN_CPU_CAPABILITY):
+# float results differ between kernels (AVX-512, AVX2, none), so a learning test that holds on
+# one CPU's numbers only fails here, not on a user's machine.
+KERNELS ?= default
 
-.PHONY: setup sim test lint docs clean
+.PHONY: setup sim test test-kernels lint docs clean
 
 setup: $(STAMP)
 
@@ -22,10 +26,18 @@ $(STAMP): pyproject.toml
 sim: $(STAMP)
 	$(BIN)/ease sim
 
-# Lint, then the whole test suite. pytest's exit code 5 (nothing collected) is not a failure.
+# Lint, the whole test suite, then the learning tests under the other kernels. pytest's exit code
+# 5 (nothing collected) is not a failure.
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest $(PYTEST_ARGS); rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
+	@$(MAKE) --no-print-directory test-kernels
+
+test-kernels: $(STAMP)
+	@for kernel in $(KERNELS); do \
+		echo "== the learning tests again under ATEN_CPU_CAPABILITY=$$kernel"; \
+		ATEN_CPU_CAPABILITY=$$kernel $(BIN)/python -m pytest -m learning -p no:cacheprovider || exit $$?; \
+	done
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -25,7 +25,7 @@ from ease_agent.control.dqn import DqnConfig
 from ease_agent.perception.encoder import EncoderConfig
 from ease_agent.perception.pipeline import PerceptionConfig
 from ease_agent.training.trainer import Progress, TrainConfig, Trainer
-from sim_twin.env import register_environments
+from sim_twin.registration import register_environments
 
 TARGET_STEPS_PER_S = 25.0
 

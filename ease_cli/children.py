@@ -12,7 +12,10 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from ease_cli.options import BusOptions, UsageError
+from ease_cli.options import UsageError
+from firmware_bridge.bus.options import bus_arguments
+
+__all__ = ["Child", "bus_arguments", "spawn", "stop"]
 
 
 @dataclass
@@ -48,14 +51,6 @@ class Child:
             if self.process.poll() is not None or time.monotonic() > deadline:
                 problem = " / ".join(self.errors[-3:]) or f"exit status {self.process.poll()}"
                 raise UsageError(f"{what} did not start: {problem}")
-
-
-def bus_arguments(bus: BusOptions) -> list[str]:
-    """The common bus options that make a child join the same bus as its parent."""
-    arguments = ["--robot", bus.robot, "--profile", bus.profile]
-    if bus.port is not None:
-        arguments += ["--port", str(bus.port)]
-    return arguments
 
 
 def spawn(name: str, command: list[str], ready_prefix: str = "ready", echo: bool = True) -> Child:

@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 import logging
 import tomllib
-from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from firmware_bridge.bus.profiles import PROFILES, Credentials, SessionProfile, profile_by_name
-from firmware_bridge.bus.topics import DEFAULT_ROBOT, Topic, validate_robot_name
+from firmware_bridge.bus import options as bus
+from firmware_bridge.bus.options import BusOptions, BusOptionsError, add_bus_options
+from firmware_bridge.bus.topics import Topic
+
+__all__ = ["BusOptions", "UsageError", "add_common_options", "bus_options", "load_config"]
 
 
 def parse_topics(text: str) -> tuple[Topic, ...]:
@@ -45,45 +47,10 @@ class UsageError(Exception):
     """A mistake the user can fix; printed without a traceback, exit status 2."""
 
 
-@dataclass(frozen=True)
-class BusOptions:
-    robot: str = DEFAULT_ROBOT
-    profile: str = "local"
-    #: Rendezvous port of the local profile (None: $EASE_ZENOH_PORT, then 7447).
-    port: int | None = None
-    lease_ms: int | None = None
-    # The robot profile (from a config's [bus] table; paths relative to the config file):
-    router: str | None = None  # the robot's router, tls/HOST:PORT or tcp/HOST:PORT
-    identity: str | None = None  # agent, drivers, twin, operator or viewer
-    ca: str | None = None
-    certificate: str | None = None
-    private_key: str | None = None
-    password_file: str | None = None
-    #: The folder relative paths are taken from (the config file's); not a [bus] key.
-    base: str = "."
-
-    def credentials(self) -> Credentials | None:
-        if self.identity is None:
-            return None
-
-        def path(value: str | None) -> Path | None:
-            return None if value is None else Path(self.base) / Path(value).expanduser()
-
-        return Credentials(self.identity, path(self.ca), path(self.certificate), path(self.private_key),
-                           path(self.password_file))
-
-    def session_profile(self) -> SessionProfile:
-        return profile_by_name(self.profile, port=self.port, lease_ms=self.lease_ms, router=self.router,
-                               credentials=self.credentials())
-
-
 def add_common_options(parser: argparse.ArgumentParser) -> None:
+    add_bus_options(parser)
     group = parser.add_argument_group("common options")
-    # Defaults are None so that a value from --config is only overridden when given here.
-    group.add_argument("--robot", help=f"robot name, the first chunk of every key (default {DEFAULT_ROBOT})")
-    group.add_argument("--profile", choices=PROFILES, help="session profile (default local)")
-    group.add_argument("--port", type=int, help="rendezvous port of the local profile (default 7447)")
-    group.add_argument("--config", type=Path, help="TOML config file; its [bus] table sets the above")
+    group.add_argument("--config", type=Path, help="TOML config file; its [bus] table sets the bus options")
     group.add_argument("--log-level", default=None,
                        choices=["debug", "info", "warning", "error"], help="default warning")
 
@@ -101,25 +68,10 @@ def load_config(path: Path | None) -> dict[str, Any]:
 
 
 def bus_options(args: argparse.Namespace, config: dict[str, Any]) -> BusOptions:
-    table = config.get("bus", {})
-    known = {f.name for f in fields(BusOptions)} - {"base"}
-    unknown = set(table) - known
-    if unknown:
-        raise UsageError(f"unknown key(s) in [bus]: {', '.join(sorted(unknown))}; "
-                         f"known: {', '.join(sorted(known))}")
-    values = {**table, **{k: getattr(args, k) for k in known if getattr(args, k, None) is not None}}
-    if getattr(args, "config", None) is not None:
-        values["base"] = str(Path(args.config).resolve().parent)
-    options = BusOptions(**values)
     try:
-        validate_robot_name(options.robot)
-        if options.identity is not None:
-            from firmware_bridge.bus.security import parse_identity
-
-            parse_identity(options.identity)
-    except ValueError as exc:
+        return bus.bus_options(args, config, getattr(args, "config", None))
+    except BusOptionsError as exc:
         raise UsageError(str(exc)) from None
-    return options
 
 
 def configure_logging(args: argparse.Namespace, config: dict[str, Any]) -> None:

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import pybullet as p
-from pybullet_utils.bullet_client import BulletClient
+from sim_twin.bullet import BulletClient, p
 
 Vec3 = tuple[float, float, float]
 

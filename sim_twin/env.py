@@ -79,11 +79,3 @@ class EaseTrackEnv(gym.Env):
         if self.world is not None:
             self.world.close()
             self.world = None
-
-
-def register_environments() -> None:
-    for scenario in ("room", "city", "urban", "office"):
-        env_id = f"EaseTrack-{scenario.capitalize()}-v0"
-        if env_id not in gym.registry:
-            gym.register(env_id, entry_point="sim_twin.env:EaseTrackEnv", kwargs={"scenario": scenario},
-                         max_episode_steps=None)

@@ -8,10 +8,8 @@ import math
 import random
 from dataclasses import dataclass, field
 
-import pybullet as p
-from pybullet_utils.bullet_client import BulletClient
-
 from sim_twin.bodies import BuiltBody, Link, Shape, build
+from sim_twin.bullet import BulletClient, p
 
 HIP_HEIGHT = 0.9
 ACTIONS = ("walk", "turn_left", "turn_right", "stop", "wave", "crouch", "sit", "pick_up", "put_down")

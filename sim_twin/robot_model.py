@@ -9,12 +9,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as p
-from pybullet_utils.bullet_client import BulletClient
 
 from drivers.locobot.robots import LOCOBOT_WX250S
 from firmware_bridge.protocols.kobuki.kinematics import WHEEL_RADIUS_M
 from sim_twin.bodies import BuiltBody, Link, Shape, build
+from sim_twin.bullet import BulletClient, p
 
 BODY_RADIUS, BODY_HEIGHT, BODY_MASS = 0.178, 0.109, 2.4
 WHEEL_WIDTH, WHEEL_Y = 0.021, 0.115

@@ -4,42 +4,25 @@ an episode repeats exactly."""
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
 import random
-import sys
 import tempfile
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
 import numpy as np
-import pybullet as p
-from pybullet_utils.bullet_client import BulletClient
 
 from ease_agent.evaluation.tracking import EXPECTED_DISTANCE_M, tracking_reward
 from sim_twin import scenarios
 from sim_twin.bodies import Link, Shape, build
+from sim_twin.bullet import BulletClient, p, quiet_c_output
 from sim_twin.people import ActionSpan, Person, random_script
 from sim_twin.robot_model import BODY_RADIUS, D435_HFOV_DEG, LoCoBotModel
 
 PHYSICS_HZ = 240
 
 
-@contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Silence C-level stdout (file descriptor 1) for a moment."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    with open(os.devnull, "w") as devnull:
-        os.dup2(devnull.fileno(), 1)
-        try:
-            yield
-        finally:
-            os.dup2(saved, 1)
-            os.close(saved)
 NEAR, FAR = 0.05, 30.0
 
 
@@ -91,7 +74,7 @@ class TwinWorld:
                                             distractors=self.config.distractors,
                                             random_textures=self.config.random_textures)
         self.rng = random.Random(self.config.seed)
-        with _quiet_stdout():  # pybullet prints its build banner on every connect
+        with quiet_c_output():  # pybullet prints "argv[0]=" on every connect
             self.client = BulletClient(connection_mode=p.DIRECT)
         self.client.setGravity(0, 0, -9.81)
         self.client.setTimeStep(1.0 / PHYSICS_HZ)

@@ -15,6 +15,15 @@ from firmware_bridge.bus.profiles import PORT_ENV, SessionProfile, free_port
 SUPPORT = Path(__file__).parent / "support"
 
 
+def pytest_report_header() -> str:
+    """Which float kernels this run's numbers come from (`make test` runs the learning tests
+    again under ATEN_CPU_CAPABILITY=default)."""
+    import torch
+
+    return (f"torch CPU kernels: {torch.backends.cpu.get_cpu_capability()} "
+            f"(ATEN_CPU_CAPABILITY={os.environ.get('ATEN_CPU_CAPABILITY', 'unset')})")
+
+
 @pytest.fixture
 def bus_port(monkeypatch: pytest.MonkeyPatch) -> int:
     """A rendezvous port of this test's own; subprocesses inherit it via the environment."""

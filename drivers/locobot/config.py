@@ -126,9 +126,14 @@ def parse_drive_config(data: dict[str, Any]) -> DriveConfig:
 
 
 def load_drive_config(path: Path) -> DriveConfig:
+    return parse_drive_config(read_config(path))
+
+
+def read_config(path: Path) -> dict[str, Any]:
+    """The TOML file's tables, or a ConfigError naming the file."""
     try:
         with path.open("rb") as file:
-            return parse_drive_config(tomllib.load(file))
+            return tomllib.load(file)
     except FileNotFoundError:
         raise ConfigError(f"config file {path} does not exist") from None
     except tomllib.TOMLDecodeError as exc:

@@ -17,10 +17,11 @@ import threading
 from collections.abc import Iterator
 from pathlib import Path
 
-from drivers.locobot.config import ConfigError, DriveConfig, load_drive_config
+from drivers.locobot.config import ConfigError, DriveConfig, parse_drive_config, read_config
 from drivers.locobot.errors import DeviceRefused
 from firmware_bridge.bus.node import Node
-from firmware_bridge.bus.profiles import ProfileError, profile_by_name
+from firmware_bridge.bus.options import BusOptionsError, add_bus_options, bus_options
+from firmware_bridge.bus.profiles import ProfileError
 
 EXIT_CONFIG, EXIT_DEVICE = 2, 3
 DRIVERS = ("base", "arm", "camera", "emulator")
@@ -55,19 +56,20 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m drivers.locobot.run")
     parser.add_argument("driver", choices=DRIVERS)
     parser.add_argument("--config", type=Path, required=True)
-    parser.add_argument("--robot", default="locobot")
-    parser.add_argument("--profile", default="local")
-    parser.add_argument("--port", type=int)
     parser.add_argument("--log-level", default="info")
+    add_bus_options(parser)
     args = parser.parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(),
                         format=f"%(asctime)s {args.driver} %(levelname)s: %(message)s")
     try:
-        config = load_drive_config(args.config)
+        table = read_config(args.config)
+        config = parse_drive_config(table)
         if args.driver != "emulator" and getattr(config, args.driver) is None:
             raise ConfigError(f"{args.config} has no [{args.driver}] section")
-        profile = profile_by_name(args.profile, port=args.port)
-    except (ConfigError, ProfileError) as exc:
+        # The same bus as `ease drive` (its [bus] table, then what `ease drive` passed on).
+        bus = bus_options(args, table, args.config)
+        profile = bus.session_profile()
+    except (ConfigError, BusOptionsError, ProfileError) as exc:
         print(f"{args.driver}: {exc}", file=sys.stderr)
         return EXIT_CONFIG
 
@@ -75,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
     with Node(f"{args.driver}_driver" if args.driver != "emulator" else "emulated_robot",
-              robot=args.robot, profile=profile) as node, _in_process_emulation(args.driver, config):
+              robot=bus.robot, profile=profile) as node, _in_process_emulation(args.driver, config):
         try:
             driver = _make_driver(args.driver, node, config)
         except DeviceRefused as exc:

@@ -36,6 +36,9 @@ class CommandFilterConfig:
     smoothing_s: float = 0.1
     #: No new camera frame for this long means stop.
     stale_frame_s: float = 0.3
+    #: A low-passed wish this close to the policy's (m/s or rad/s) is the policy's, exactly: a
+    #: geometric approach never arrives, and a stop must be 0.0, not ever-smaller denormals.
+    arrive_within: float = 1e-4
 
 
 @dataclass
@@ -46,6 +49,7 @@ class _Axis:
     max_accel: float
     max_jerk: float
     smoothing_s: float
+    arrive_within: float
     goal: float = 0.0
     velocity: float = 0.0
     accel: float = 0.0
@@ -54,6 +58,8 @@ class _Axis:
         # The low-pass is linear, so a wish that dithers between two primitives averages out
         # instead of driving the jerk-limited follower (which saturates) off to one side.
         self.goal += (target - self.goal) * dt / (self.smoothing_s + dt)
+        if abs(target - self.goal) <= self.arrive_within:
+            self.goal = target
         error = self.goal - self.velocity
         jerk_step = self.max_jerk * dt
         if abs(error) < jerk_step * dt and abs(self.accel) <= jerk_step:
@@ -102,8 +108,8 @@ class CommandFilter:
 
     def __post_init__(self) -> None:
         c = self.config
-        self.linear = _Axis(c.accel_linear, c.jerk_linear, c.smoothing_s)
-        self.angular = _Axis(c.accel_angular, c.jerk_angular, c.smoothing_s)
+        self.linear = _Axis(c.accel_linear, c.jerk_linear, c.smoothing_s, c.arrive_within)
+        self.angular = _Axis(c.accel_angular, c.jerk_angular, c.smoothing_s, c.arrive_within)
         self.interventions: Counter[str] = Counter()
         self.commands = 0
 

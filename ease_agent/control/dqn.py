@@ -32,7 +32,15 @@ class DqnConfig:
     epsilon_end: float = 0.02
     epsilon_decay_steps: int = 100_000  # environment steps of decay, counted from the TD stage
     gradient_clip: float = 10.0
+    #: Rewards summed before bootstrapping (1: the paper's one-step target; at most `unroll`).
+    #: A longer sum carries a small per-step advantage (a turn that gains a degree) through a
+    #: few steps at once instead of one target-network sync at a time.
+    n_step: int = 1
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.n_step <= self.unroll:
+            raise ValueError(f"n_step must be 1 to unroll ({self.unroll}), not {self.n_step}")
 
     @property
     def sequence(self) -> int:
@@ -45,6 +53,27 @@ def epsilon(config: DqnConfig, steps_into_td: int) -> float:
         return 1.0
     fraction = min(1.0, steps_into_td / max(1, config.epsilon_decay_steps))
     return config.epsilon_start + fraction * (config.epsilon_end - config.epsilon_start)
+
+
+def n_step_targets(rewards: torch.Tensor, terminal: torch.Tensor, bootstrap: torch.Tensor, gamma: float,
+                   n: int) -> torch.Tensor:
+    """TD targets (T x B) for each step of a window: up to `n` rewards from it on, then the
+    bootstrap value of the state reached (`bootstrap[t]`: max target Q after step t). Near the
+    window's end fewer rewards are summed; an episode's end stops both the sum and the bootstrap.
+    With n = 1 this is r_t + gamma * (not terminal_t) * bootstrap_t."""
+    steps = rewards.shape[0]
+    targets = torch.empty_like(rewards)
+    for t in range(steps):
+        total = torch.zeros_like(rewards[t])
+        alive = torch.ones_like(rewards[t])
+        discount = 1.0
+        last = min(t + n, steps) - 1
+        for k in range(t, last + 1):
+            total = total + alive * discount * rewards[k]
+            alive = alive * (~terminal[k]).float()
+            discount *= gamma
+        targets[t] = total + alive * discount * bootstrap[last]
+    return targets
 
 
 class QPolicy:
@@ -111,7 +140,7 @@ class DqnLearner:
         # from; were one inside, gather would fail on its -1 rather than learn from it silently.
         taken = q.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
         bootstrap = next_q[1:].max(dim=-1).values
-        target = rewards + c.gamma * bootstrap * (~terminal).float()
+        target = n_step_targets(rewards, terminal, bootstrap, c.gamma, c.n_step)
         loss = torch.nn.functional.smooth_l1_loss(taken, target)
         self.optimiser.zero_grad(set_to_none=True)
         loss.backward()

@@ -32,7 +32,7 @@ from ease_agent.control.replay import NO_ACTION
 from ease_agent.control.reward import VARIANTS, reward
 from ease_agent.optim import load_optimiser_state
 from ease_agent.perception.pipeline import Perception, PerceptionConfig, PerceptionResult
-from sim_twin.env import register_environments
+from sim_twin.registration import register_environments
 
 log = logging.getLogger(__name__)
 

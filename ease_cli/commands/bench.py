@@ -25,6 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace, bus: BusOptions) -> int:
     from ease_cli.bench_suite import Outcome, SuiteError, run_all, select, summary_table, write_summary
 
+    if bus.profile == "robot":
+        raise UsageError("ease bench runs every benchmark on a private local bus of its own (a fresh "
+                         "rendezvous port), never on a robot's: use the local profile")
     names = tuple(n.strip() for n in args.only.split(",") if n.strip()) if args.only else None
     try:
         chosen = select(names)

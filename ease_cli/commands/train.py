@@ -46,6 +46,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gamma", type=float, default=0.99, help="discount")
     parser.add_argument("--batch", type=int, default=32, help="replayed sequences per update")
     parser.add_argument("--target-sync", type=int, default=1000, help="updates between target-network copies")
+    parser.add_argument("--n-step", type=int, default=1,
+                        help="rewards summed before bootstrapping (1: the paper's one-step target)")
     parser.add_argument("--epsilon-decay", type=int, default=100_000,
                         help="steps over which epsilon falls to 0.02, from the start of stage two")
     parser.add_argument("--update-every", type=int, default=4, help="environment steps per learner update")
@@ -106,7 +108,7 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
             update_every=args.update_every, checkpoint_every=args.checkpoint_every, seed=args.seed,
             device=args.device, env_options=_env_options(args), perception=PerceptionConfig(encoder=encoder),
             dqn=DqnConfig(hidden=args.hidden, learning_rate=args.learning_rate, gamma=args.gamma,
-                          batch=args.batch, target_sync_every=args.target_sync,
+                          batch=args.batch, target_sync_every=args.target_sync, n_step=args.n_step,
                           epsilon_decay_steps=args.epsilon_decay, replay_capacity=args.replay,
                           seed=args.seed))
     except ValueError as exc:

@@ -13,6 +13,9 @@ from firmware_bridge.bus.messages import GroundTruth
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
 
+# Learns, trains or compares learned behaviour: the suite runs it again under other CPU kernels.
+pytestmark = pytest.mark.learning
+
 WATCH_S = 8.0
 
 

@@ -123,3 +123,5 @@ def test_ease_sim_without_recording_runs_the_twin_and_the_agent_only(spawn, smal
     summary = json.loads(sim.lines[-1])
     assert summary["frames"] > 0 and summary["files"] == {"rrd": None, "mcap": None}
     assert not any(out.iterdir())  # no recording, no Rerun log
+    # Neither the twin's nor any other child's pybullet banner reaches the user.
+    assert "pybullet build time" not in sim.stderr_text() + "\n".join(sim.lines)

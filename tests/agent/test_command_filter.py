@@ -108,3 +108,19 @@ def test_non_finite_wishes_become_a_stop() -> None:
     command_filter = CommandFilter()
     command = command_filter.apply(math.nan, math.inf, fresh(), 0.0, DT)
     assert (command.linear, command.angular) == (0.0, 0.0) and "non_finite" in command.reasons
+
+
+@pytest.mark.parametrize(("linear", "angular"), [(0.3, 0.0), (0.0, -1.0), (-0.1, 0.8)])
+def test_a_stop_arrives_at_exactly_zero_and_a_wish_exactly(linear: float, angular: float) -> None:
+    """A geometric low-pass never reaches its goal: without arriving, a stop would send ever
+    smaller (at last denormal) velocities instead of 0.0 for as long as the policy stops."""
+    filter_ = CommandFilter()
+    moving = run(filter_, linear, angular, 90)
+    assert moving[-1][:2] == (linear, angular)  # the wish itself, not a value near it
+    stopping = run(filter_, 0.0, 0.0, 300)
+    arrived = next(i for i, (v, w, _) in enumerate(stopping) if v == 0.0 and w == 0.0)
+    assert arrived < 60  # within 2 s, ramped by the acceleration limits
+    assert all(v == 0.0 and w == 0.0 for v, w, _ in stopping[arrived:])
+    assert all(abs(v) >= 1e-6 or v == 0.0 for v, _, _ in stopping)  # no tail of tiny values
+    assert all(abs(w) >= 1e-6 or w == 0.0 for _, w, _ in stopping)
+    assert stopping[-1][2] == ()  # arrived: no longer "smoothed"

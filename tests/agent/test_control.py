@@ -10,6 +10,9 @@ import torch
 from ease_agent.control.q_network import LstmQNetwork
 from ease_agent.control.reward import intrinsic_reward, reward
 
+# Learns, trains or compares learned behaviour: the suite runs it again under other CPU kernels.
+pytestmark = pytest.mark.learning
+
 
 def test_q_values_for_a_sequence_and_a_carried_state() -> None:
     torch.manual_seed(0)

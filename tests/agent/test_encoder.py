@@ -17,6 +17,9 @@ from ease_agent.perception.encoder import (
     FeatureEncoder,
 )
 
+# Learns, trains or compares learned behaviour: the suite runs it again under other CPU kernels.
+pytestmark = pytest.mark.learning
+
 
 @pytest.fixture(scope="module")
 def encoder() -> FeatureEncoder:

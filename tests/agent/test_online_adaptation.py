@@ -5,11 +5,15 @@ from __future__ import annotations
 
 import time
 
+import pytest
 import torch
 
 from ease_agent.perception.predictor import EventPredictor, PredictorConfig
 from ease_agent.runtime.adaptation import OnlineAdaptation
 from ease_agent.runtime.offpath import OffPathWorker
+
+# Learns, trains or compares learned behaviour: the suite runs it again under other CPU kernels.
+pytestmark = pytest.mark.learning
 
 
 def test_the_shadow_learns_and_its_weights_reach_the_live_model() -> None:

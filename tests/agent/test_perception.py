@@ -15,6 +15,9 @@ from ease_agent.perception.pipeline import Perception
 from ease_agent.perception.predictor import EventPredictor, PredictorConfig
 from ease_agent.perception.summary import Summariser
 
+# Learns, trains or compares learned behaviour: the suite runs it again under other CPU kernels.
+pytestmark = pytest.mark.learning
+
 
 def test_predictor_learns_a_still_scene_online() -> None:
     predictor = EventPredictor(PredictorConfig(channels=16, hidden=16, learning_rate=1e-2))

@@ -16,6 +16,10 @@ from ease_agent.perception.pipeline import Perception
 from sim_twin.people import Action, Script
 from sim_twin.world import Truth, TwinWorld, WorldConfig
 
+# Learns, trains or compares learned behaviour: the suite runs it again under other CPU kernels,
+# where the module's scripted run (its fixture, timed with the first test) takes longer.
+pytestmark = [pytest.mark.learning, pytest.mark.timeout(600)]
+
 FPS = 30
 SCRIPT = [Action("stop", 3), Action("wave", 3), Action("stop", 3), Action("crouch", 3)]
 

@@ -26,6 +26,9 @@ from ease_agent.perception.pretraining import (
     split,
 )
 
+# Learns, trains or compares learned behaviour: the suite runs it again under other CPU kernels.
+pytestmark = pytest.mark.learning
+
 SMALL = PretrainConfig(scenarios=("room",), episodes=3, frames_per_episode=8, frame_stride=2, epochs=1,
                        batch=8, held_out=0.34, input_size=96)
 

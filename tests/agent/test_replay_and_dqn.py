@@ -6,8 +6,11 @@ import numpy as np
 import pytest
 import torch
 
-from ease_agent.control.dqn import DqnConfig, DqnLearner, epsilon
+from ease_agent.control.dqn import DqnConfig, DqnLearner, epsilon, n_step_targets
 from ease_agent.control.replay import NO_ACTION, SequenceReplay
+
+# Learns, trains or compares learned behaviour: the suite runs it again under other CPU kernels.
+pytestmark = pytest.mark.learning
 
 SHAPE = (320, 7, 7)
 
@@ -101,3 +104,23 @@ def test_an_optimiser_state_saved_without_the_fused_kernel_loads_into_a_fused_on
         optimiser.step()
     for a, b in zip(plain_model.parameters(), fused_model.parameters(), strict=True):
         assert torch.allclose(a, b, atol=1e-6)
+
+
+def test_n_step_targets_sum_rewards_until_the_episode_or_the_window_ends() -> None:
+    rewards = torch.tensor([[1.0], [2.0], [3.0]])
+    terminal = torch.tensor([[False], [True], [False]])
+    bootstrap = torch.tensor([[10.0], [20.0], [30.0]])
+    one = n_step_targets(rewards, terminal, bootstrap, 0.5, 1)
+    assert one.flatten().tolist() == [1 + 0.5 * 10, 2.0, 3 + 0.5 * 30]  # the episode ends after step 1
+    two = n_step_targets(rewards, terminal, bootstrap, 0.5, 2)
+    assert two.flatten().tolist() == [1 + 0.5 * 2, 2.0, 3 + 0.5 * 30]  # no bootstrap past the end
+    alive = torch.zeros_like(terminal)
+    three = n_step_targets(rewards, alive, bootstrap, 0.5, 3)
+    assert three.flatten().tolist() == [1 + 0.5 * 2 + 0.25 * 3 + 0.125 * 30, 2 + 0.5 * 3 + 0.25 * 30,
+                                        3 + 0.5 * 30]  # fewer rewards near the window's end
+    generator = torch.Generator().manual_seed(0)
+    r, b = torch.randn(5, 4, generator=generator), torch.randn(5, 4, generator=generator)
+    done = torch.rand(5, 4, generator=generator) < 0.3
+    assert torch.allclose(n_step_targets(r, done, b, 0.9, 1), r + 0.9 * b * (~done).float())
+    with pytest.raises(ValueError, match="n_step must be 1 to unroll"):
+        DqnConfig(unroll=4, n_step=5)

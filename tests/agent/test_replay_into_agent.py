@@ -13,6 +13,9 @@ import pytest
 from firmware_bridge.bus.topics import Topic, spec
 from firmware_bridge.record.mcap_file import read_messages
 
+# Learns, trains or compares learned behaviour: the suite runs it again under other CPU kernels.
+pytestmark = pytest.mark.learning
+
 FPS = 4
 
 

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from drive_configs import emulated_config
 from waiting import publish_for
 
 from firmware_bridge.bus.messages import VelocityCommand
@@ -19,25 +20,6 @@ pytestmark = pytest.mark.integration
 EASE = str(Path(sys.executable).parent / "ease")
 LIVE_TOPICS = [Topic.CAMERA_COLOR, Topic.CAMERA_STATUS, Topic.BASE_ODOMETRY, Topic.BASE_SENSORS,
                Topic.BASE_STATUS, Topic.ARM_JOINT_STATES, Topic.ARM_STATUS]
-
-
-def emulated_config(tmp_path: Path) -> Path:
-    config = tmp_path / "emulated.toml"
-    config.write_text(f"""
-[emulator]
-enabled = true
-[base]
-port = "{tmp_path / 'dev' / 'kobuki'}"
-[arm]
-port = "{tmp_path / 'dev' / 'ttyDXL'}"
-model = "locobot_wx250s"
-[camera]
-source = "{tmp_path / 'camera.avi'}"
-width = 96
-height = 96
-fps = 15
-""")
-    return config
 
 
 def test_ease_drive_runs_the_emulated_robot_and_stops_it_safely(tmp_path: Path, bus_port, profile) -> None:

@@ -32,6 +32,25 @@ def test_help_lists_every_subcommand() -> None:
         assert re.search(rf"^\s+{name}\s", result.stdout, re.MULTILINE), name
 
 
+PYBULLET_BANNER = "pybullet build time"
+
+
+def test_no_command_prints_pybullets_banner() -> None:
+    """pybullet writes its build time to stderr on import: no `ease` command may show it."""
+    from ease_cli.main import SUBCOMMANDS
+
+    for result in [ease("--help"), *(ease(sub.name, "--help") for sub in SUBCOMMANDS)]:
+        assert result.returncode == 0, result.stderr
+        assert PYBULLET_BANNER not in result.stdout + result.stderr, result.args
+    # The twin's own process: the world loads pybullet, connects and renders, and says nothing.
+    code = ("from sim_twin.world import TwinWorld, WorldConfig\n"
+            "world = TwinWorld(WorldConfig(width=32, height=32)); world.render(); world.close()\n"
+            "print('rendered')")
+    made = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert made.returncode == 0, made.stderr
+    assert made.stdout == "rendered\n" and made.stderr == ""
+
+
 def test_topics_json_is_the_registry() -> None:
     result = ease("topics", "--json", "--robot", "r2")
     assert result.returncode == 0
@@ -123,6 +142,8 @@ def test_the_robot_profile_without_its_router_and_identity_is_refused_with_a_rea
     assert result.returncode == 2 and "unknown identity 'pilot'" in result.stderr
     result = ease("sim", "--profile", "robot", "--duration", "1")
     assert result.returncode == 2 and "use the local profile" in result.stderr
+    result = ease("bench", "--profile", "robot", "--quick")
+    assert result.returncode == 2 and "private local bus of its own" in result.stderr
 
 
 def test_the_sim_summary_reads_as_text() -> None:

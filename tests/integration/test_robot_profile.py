@@ -14,8 +14,9 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+from drive_configs import emulated_config
 from peers import Peer
-from waiting import wait_for
+from waiting import publish_for, wait_for
 
 from ease_cli.options import bus_options, load_config
 from firmware_bridge.bus import certificates, security
@@ -252,3 +253,49 @@ def test_every_node_rejoins_a_restarted_router_without_a_restart_of_its_own(
     finally:
         driver.stop()
         agent.stop()
+
+
+def _bus_table(config: Path) -> str:
+    """The [bus] table of an identity's config, its paths made absolute (as a deployment that
+    copies a drivers config beside the certificates gets by keeping them relative)."""
+    table = load_config(config)["bus"]
+    for key in ("ca", "certificate", "private_key", "password_file"):
+        table[key] = str(config.parent / table[key])
+    return "[bus]\n" + "".join(f'{key} = "{value}"\n' for key, value in table.items())
+
+
+@pytest.mark.timeout(240)
+def test_ease_drive_on_the_robot_profile_serves_the_agent_and_refuses_a_viewer(
+        robot_files: tuple[Path, int], start_router: Callable[[], Peer], tmp_path: Path) -> None:
+    """docs/deployment.md's way to drive: the drivers' config with drivers.toml's [bus] table.
+    Every driver process `ease drive` starts must join with the drivers identity."""
+    folder, _ = robot_files
+    start_router()
+    config = emulated_config(tmp_path, "locobot.toml", _bus_table(folder / "drivers.toml"))
+    drive = Peer([sys.executable, "-m", "ease_cli.main", "drive", "--config", str(config), "--quiet"],
+                 {**os.environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        with Node("agent", profile=profile_of(folder)("agent")) as agent:
+            odometry = agent.subscribe(Topic.BASE_ODOMETRY, newest_only=True)
+            joints = agent.subscribe(Topic.ARM_JOINT_STATES, newest_only=True)
+            first = odometry.recv(timeout=90)
+            assert first is not None, drive.stderr_text()[-3000:]
+            assert joints.recv(timeout=30) is not None, drive.stderr_text()[-3000:]
+            assert drive.process.poll() is None, drive.stderr_text()[-3000:]
+            # A viewer that goes around its node's check to Zenoh itself: the router drops it.
+            with Node("viewer", profile=profile_of(folder)("viewer")) as viewer:
+                raw = viewer.session.declare_publisher(spec(Topic.BASE_CMD_VEL).key("locobot"))
+                command = spec(Topic.BASE_CMD_VEL).encode(VelocityCommand(linear_x=0.2, angular_z=0.0))
+                for _ in range(40):
+                    raw.put(command)
+                    time.sleep(0.05)
+            still = odometry.recv(timeout=5)
+            assert still is not None and abs(still.message.x - first.message.x) < 0.005
+            # The agent may drive it (the positive control: the base was able to move).
+            commands = agent.publisher(Topic.BASE_CMD_VEL)
+            publish_for(commands, VelocityCommand(linear_x=0.2, angular_z=0.0), 2.0)
+            moved = odometry.recv(timeout=5)
+            assert moved is not None and moved.message.x - first.message.x > 0.05
+    finally:
+        drive.stop()
+    assert "Traceback" not in drive.stderr_text()

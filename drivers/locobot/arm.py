@@ -39,11 +39,23 @@ STATE_ADDRESS, STATE_LENGTH = 126, 10
 _X_SERIES = TABLES[Model.XM430_W350]  # the items used here sit at the same address on every model
 
 
+def profile_for(duration: float | None) -> int:
+    """The time-based profile (ms) for a command's duration: the default for None or 0, and
+    never below MIN_PROFILE_MS (the message schema bounds it above)."""
+    if duration is None or duration <= 0:
+        return ARM_PROFILE_MS
+    return max(MIN_PROFILE_MS, round(duration * 1000))
+
+
 def _address(item: str) -> int:
     return _X_SERIES[item].address
 POSITION_MODE = 3
 TIME_BASED_PROFILE = 0x04
 ARM_PROFILE_MS, ARM_ACCELERATION_MS = 2000, 300  # Interbotix defaults (time-based)
+#: The shortest move a command may ask for: a time-based profile shorter than twice its
+#: acceleration time is all acceleration. A profile velocity of 0 would mean "no limit" to an
+#: X-series servo, so no command can ever write one.
+MIN_PROFILE_MS = 2 * ARM_ACCELERATION_MS
 HEAD_PROFILE, HEAD_ACCELERATION = 131, 15  # Interbotix defaults (velocity-based)
 SLEEP_TIMEOUT_S = 3.0
 
@@ -131,10 +143,12 @@ class ArmDriver:
             self.last_rejection = str(exc)
             log.warning("joint command rejected: %s", exc)
             return
-        if duration is not None:
-            timed = {j.servo_id: _i32(round(duration * 1000)) for j in goals if j.time_based_profile}
-            if timed:
-                self.bus.sync_write(_address("profile_velocity"), 4, timed)
+        # Every command sets the arm joints' profile, so a duration lasts for its own move only and
+        # None (or 0) means the configured default again, never "unlimited".
+        profile_ms = profile_for(duration)
+        timed = {j.servo_id: _i32(profile_ms) for j in goals if j.time_based_profile}
+        if timed:
+            self.bus.sync_write(_address("profile_velocity"), 4, timed)
         self.bus.sync_write(_address("goal_position"), 4, {j.servo_id: _i32(t) for j, t in goals.items()})
 
     @property

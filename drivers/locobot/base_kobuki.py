@@ -15,6 +15,7 @@ import time
 from drivers.locobot.base_intake import BaseCommandIntake
 from drivers.locobot.config import KOBUKI_UDEV_HINT, KobukiBaseConfig
 from drivers.locobot.errors import DeviceRefused
+from drivers.locobot.failsafe import send_kobuki_stop
 from drivers.locobot.safety import BaseSafety
 from firmware_bridge.bus.messages import (
     BaseSensors,
@@ -209,10 +210,7 @@ class KobukiBaseDriver:
         """Stop the base (a few zero commands, in case one is lost) and let go of the port."""
         if self.link.is_open:
             try:
-                stop = k.encode(k.BaseControl(0, 0))
-                for _ in range(3):
-                    self.link.write(stop)
-                    time.sleep(0.02)
+                send_kobuki_stop(self.link)
             except SerialLinkError:
                 pass
         self.state = LinkState.DISCONNECTED

@@ -16,7 +16,9 @@ import sys
 import time
 from pathlib import Path
 
+from drivers.locobot import failsafe
 from drivers.locobot.config import ConfigError, DriveConfig, load_drive_config
+from drivers.locobot.run import EXIT_CONFIG
 from ease_cli import children
 from ease_cli.options import BusOptions, UsageError
 from firmware_bridge.bus.describe import format_rate
@@ -25,6 +27,11 @@ from firmware_bridge.bus.topics import Topic
 
 STOP_TIMEOUT_S = 15.0
 READY_TIMEOUT_S = 30.0
+#: How often the supervisor looks for a driver that exited: the base is stopped at its device
+#: this soon after its driver died (the driver's own 0.5-s watchdog died with it).
+POLL_S = 0.02
+#: A dead driver is restarted after this long, doubling each time up to the most.
+RESTART_FIRST_S, RESTART_MOST_S = 1.0, 30.0
 STATUS_TOPICS = {"base": Topic.BASE_STATUS, "arm": Topic.ARM_STATUS, "camera": Topic.CAMERA_STATUS}
 
 
@@ -80,7 +87,7 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         print(f"ease drive: started {', '.join(names)}"
               f"{' against the emulated robot' if config.emulator.enabled else ''}; Ctrl-C stops",
               flush=True)
-        _supervise(drivers, names, bus, args)
+        _supervise(drivers, names, bus, args, config)
     except KeyboardInterrupt:
         pass
     finally:
@@ -93,21 +100,52 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
 
 
 def _supervise(drivers: list[children.Child], names: list[str], bus: BusOptions,
-               args: argparse.Namespace) -> None:
+               args: argparse.Namespace, config: DriveConfig) -> None:
+    """Status lines each second; a driver's exit is seen within POLL_S: its device is made safe
+    (the base stopped at the device, `drivers/locobot/failsafe.py`) and it is restarted with
+    back-off, unless its config cannot work (exit 2) or it is the emulated robot."""
     deadline = time.monotonic() + args.duration if args.duration else None
+    backoff = dict.fromkeys(names, RESTART_FIRST_S)
+    restarts: dict[str, float] = {}  # driver name -> when to start it again
     with Node("drive_supervisor", robot=bus.robot, profile=bus.session_profile(), announce=False) as node:
         statuses = {name: node.subscribe(STATUS_TOPICS[name], newest_only=True) for name in names}
         latest: dict[str, object | None] = dict.fromkeys(names)
+        next_status = time.monotonic() + 1.0
         while deadline is None or time.monotonic() < deadline:
-            time.sleep(1.0)
-            for name, subscription in statuses.items():
-                latest[name] = subscription.recv(timeout=0) or latest[name]
+            time.sleep(POLL_S)
+            now = time.monotonic()
             for driver in drivers:
-                if driver.process.poll() is not None and not driver.reported:
-                    driver.reported = True
-                    print(f"ease drive: {driver.name} stopped (exit {driver.process.returncode}): "
-                          f"{' / '.join(driver.errors[-2:])}", file=sys.stderr, flush=True)
-            if all(d.process.poll() is not None for d in drivers):
+                if driver.process.poll() is None or driver.reported:
+                    continue
+                driver.reported = True
+                restart = driver.name != "emulator" and driver.process.returncode != EXIT_CONFIG
+                _report_exit(driver, config, backoff.get(driver.name) if restart else None)
+                if restart:
+                    restarts[driver.name] = now + backoff[driver.name]
+            for name, due in list(restarts.items()):
+                if now >= due:
+                    del restarts[name]
+                    index = next(i for i, d in enumerate(drivers) if d.name == name)
+                    drivers[index] = _spawn(name, args.config, bus)
+                    backoff[name] = min(RESTART_MOST_S, 2 * backoff[name])
+                    print(f"ease drive: {name} restarted", file=sys.stderr, flush=True)
+            if not restarts and all(d.process.poll() is not None for d in drivers):
                 return
-            if not args.quiet:
-                print("\n".join(_status_line(n, latest[n]) for n in names), flush=True)
+            if now >= next_status:
+                next_status = now + 1.0
+                for name, subscription in statuses.items():
+                    latest[name] = subscription.recv(timeout=0) or latest[name]
+                if not args.quiet:
+                    print("\n".join(_status_line(n, latest[n]) for n in names), flush=True)
+
+
+def _report_exit(driver: children.Child, config: DriveConfig, restart_in: float | None) -> None:
+    """Say that a driver stopped; for the base, first stop it at the device."""
+    seen = time.monotonic()
+    done = ""
+    if driver.name == "base" and config.base is not None:
+        action = failsafe.stop_base(config.base)
+        done = f"; {action} {1000 * (time.monotonic() - seen):.0f} ms after its exit was seen"
+    then = f"; restarting in {restart_in:g} s" if restart_in is not None else ""
+    print(f"ease drive: {driver.name} stopped (exit {driver.process.returncode}): "
+          f"{' / '.join(driver.errors[-2:])}{done}{then}", file=sys.stderr, flush=True)

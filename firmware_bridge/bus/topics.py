@@ -116,8 +116,16 @@ class TopicSpec:
         return payload
 
     def decode(self, payload: bytes | bytearray | memoryview) -> Message:
+        """The message, or InvalidMessageError: no payload, however made, raises anything else
+        (a subscriber's process must survive whatever a peer sends)."""
         check_size(self.name, len(payload), self.payload_limit)
-        return self.message.decode(payload, self.name)
+        try:
+            return self.message.decode(payload, self.name)
+        except InvalidMessageError:
+            raise
+        except Exception as exc:
+            raise InvalidMessageError(self.name, f"cannot be decoded ({type(exc).__name__}: "
+                                                 f"{str(exc)[:200]})") from None
 
 
 _CAMERA = QoS(Priority.DATA, Congestion.DROP)

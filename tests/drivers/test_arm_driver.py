@@ -65,6 +65,25 @@ def test_a_joint_command_moves_the_joints(arm, servos) -> None:
     assert servos.servo(5).get("goal_position") == radians_to_ticks(0.3)  # the shadow followed
 
 
+def test_every_move_is_profiled_duration_zero_and_none_mean_the_default(arm, servos) -> None:
+    """A profile velocity of 0 is "unlimited" to an X-series servo: a command with duration 0
+    once made the waist jump 1 rad within one 20-ms sample, and every later move stayed instant."""
+    from drivers.locobot.arm import ARM_PROFILE_MS, MIN_PROFILE_MS
+
+    node, states, _ = arm
+    commands = node.publisher(Topic.ARM_JOINT_COMMAND)
+    waist = servos.servo(1)
+    for goal, duration in ((1.0, 0.0), (0.0, None), (-0.5, 0.05)):
+        commands.publish(JointCommand(names=("waist",), positions=(goal,), duration=duration))
+        assert wait_for(lambda g=goal: waist.get("goal_position") == radians_to_ticks(g), 5)
+        expected = ARM_PROFILE_MS if not duration else MIN_PROFILE_MS
+        assert waist.get("profile_velocity") == expected, (duration, waist.get("profile_velocity"))
+        start = latest_positions(states)["waist"]
+        time.sleep(0.2)  # a tenth of the default profile: far from the goal yet
+        assert abs(latest_positions(states)["waist"] - goal) > 0.3 * abs(goal - start), (goal, duration)
+        assert wait_for(lambda g=goal: abs(latest_positions(states)["waist"] - g) < 0.02, 10)
+
+
 def test_an_out_of_limit_command_moves_nothing_and_says_why(arm, servos) -> None:
     node, states, _ = arm
     before = latest_positions(states)

@@ -27,14 +27,16 @@ def _limit(topic: Topic) -> int:
 
 
 def _non_finite(topic: Topic, draw: st.DrawFn) -> bytes:
-    """The topic's valid JSON with one number written as NaN, Infinity or an overflowing literal."""
+    """The topic's valid JSON with one number written as NaN, Infinity, an overflowing literal or
+    an integer too big for any field (321 digits once overflowed float() in three processes)."""
     text = spec(topic).encode(SAMPLES[topic]).decode()
     document = json.loads(text)
     numbers = [k for k, v in document.items() if isinstance(v, float | int) and not isinstance(v, bool)]
     if not numbers:
         return text.encode()[:-1]  # nothing numeric: truncate instead
     key = draw(st.sampled_from(sorted(numbers)))
-    literal = draw(st.sampled_from(["NaN", "Infinity", "-Infinity", "1e999"]))
+    literal = draw(st.sampled_from(["NaN", "Infinity", "-Infinity", "1e999", "1" + "0" * 320, "-" + "9" * 40,
+                                    str(2**63)]))
     return text.replace(f'"{key}":{json.dumps(document[key])}', f'"{key}":{literal}', 1).encode()
 
 

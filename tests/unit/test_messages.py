@@ -18,6 +18,7 @@ from firmware_bridge.bus.messages import (
     BaseStatus,
     CompressedImage,
     Header,
+    JointCommand,
     JointStates,
     Odometry,
     RawImage,
@@ -115,6 +116,32 @@ def test_non_finite_number_in_any_field_is_refused(topic: Topic, token: str) -> 
         payload = json.dumps(mutated).replace('"@@"', token).encode()
         with pytest.raises(InvalidMessageError, match="non-finite|overflows"):
             spec.decode(payload)
+
+
+@pytest.mark.parametrize("topic", JSON_TOPICS, ids=str)
+@pytest.mark.parametrize("token", ["1" + "0" * 320, "-" + "9" * 309, str(2**63), str(-(2**63) - 1)])
+def test_an_integer_beyond_64_bits_in_any_field_is_refused(topic: Topic, token: str) -> None:
+    """A 309-digit integer passed a float field's schema and then overflowed float(), ending
+    the base driver, the recorder and the agent; an integer field now holds 64 bits at most."""
+    spec = topics.spec(topic)
+    document = json.loads(spec.encode(SAMPLES[topic]))
+    for path in _number_paths(document):
+        mutated = json.loads(json.dumps(document))
+        _set(mutated, path, "@@")
+        payload = json.dumps(mutated).replace('"@@"', token).encode()
+        with pytest.raises(InvalidMessageError, match="64-bit range"):
+            spec.decode(payload)
+
+
+def test_a_joint_move_longer_than_a_minute_is_refused() -> None:
+    """3,000,000 s once overflowed the servos' 32-bit profile register in the arm driver."""
+    command = JointCommand(names=("waist",), positions=(0.1,), duration=3_000_000.0)
+    with pytest.raises(InvalidMessageError, match="duration"):
+        topics.spec(Topic.ARM_JOINT_COMMAND).encode(command)
+    payload = topics.spec(Topic.ARM_JOINT_COMMAND).encode(dataclasses.replace(command, duration=1.0))
+    huge = payload.replace(b'"duration":1.0', b'"duration":3000000.0')
+    with pytest.raises(InvalidMessageError, match="duration"):
+        topics.spec(Topic.ARM_JOINT_COMMAND).decode(huge)
 
 
 @pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])

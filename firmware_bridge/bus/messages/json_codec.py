@@ -24,6 +24,9 @@ import jsonschema_rs
 from firmware_bridge.bus.errors import InvalidMessageError, check_size
 
 JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+#: What an integer field may hold: a signed 64-bit value, as every consumer (MCAP readers,
+#: protobuf, struct-packed device registers) can carry. Larger integers are refused on the wire.
+INT_MIN, INT_MAX = -(2**63), 2**63 - 1
 
 
 def constrained(default: Any = dataclasses.MISSING, *, default_factory: Any = dataclasses.MISSING,
@@ -57,7 +60,7 @@ def _schema_for_type(tp: Any) -> dict[str, Any]:
     if tp is bool:
         return {"type": "boolean"}
     if tp is int:
-        return {"type": "integer"}
+        return {"type": "integer", "minimum": INT_MIN, "maximum": INT_MAX}
     if tp is float:
         return {"type": "number"}
     if tp is str:
@@ -190,6 +193,17 @@ def _finite_float(text: str) -> float:
     return number
 
 
+def _bounded_int(text: str) -> int:
+    """A JSON integer, refused beyond 64 bits: a 309-digit integer would pass a "number" field's
+    schema and then overflow float()."""
+    if len(text.lstrip("-")) > 19:
+        raise ValueError(f"integer of {len(text.lstrip('-'))} digits is out of the 64-bit range")
+    number = int(text)
+    if not INT_MIN <= number <= INT_MAX:
+        raise ValueError(f"integer {text} is out of the 64-bit range")
+    return number
+
+
 def _describe(error: jsonschema.ValidationError) -> str:
     where = "/".join(str(p) for p in error.absolute_path) or "(top level)"
     return f"{where}: {error.message[:200]}"
@@ -271,7 +285,7 @@ class JsonMessage:
         try:
             text = bytes(payload).decode("utf-8")
             document = json.loads(
-                text, parse_constant=_reject_constant, parse_float=_finite_float
+                text, parse_constant=_reject_constant, parse_float=_finite_float, parse_int=_bounded_int
             )
         except UnicodeDecodeError as exc:
             raise InvalidMessageError(where, f"not UTF-8 text ({exc.reason})") from None
@@ -283,5 +297,5 @@ class JsonMessage:
             raise InvalidMessageError(where, f"does not match {cls.SCHEMA_NAME}: {error}")
         try:
             return _from_dict(cls, document)
-        except (TypeError, ValueError) as exc:  # e.g. a __post_init__ rule beyond the schema
-            raise InvalidMessageError(where, str(exc)) from None
+        except Exception as exc:  # e.g. a __post_init__ rule beyond the schema: never fatal
+            raise InvalidMessageError(where, f"{type(exc).__name__}: {exc}"[:300]) from None

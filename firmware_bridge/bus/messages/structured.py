@@ -151,8 +151,9 @@ class JointCommand(JsonMessage):
     header: Header = Header()
     names: tuple[str, ...] = constrained(minItems=1, maxItems=32)
     positions: tuple[float, ...] = constrained(minItems=1, maxItems=32)
-    #: Seconds to reach the goal (the servos' profile); None keeps the configured default.
-    duration: float | None = constrained(None, minimum=0.0)
+    #: Seconds to reach the goal (the servos' profile, at least 0.6 s); None or 0 is the
+    #: configured default (2 s); at most a minute (the servos' register holds 32 bits of ms).
+    duration: float | None = constrained(None, minimum=0.0, maximum=60.0)
 
     def __post_init__(self) -> None:
         _check_aligned(self.names, self.positions)

@@ -251,12 +251,18 @@ def test_mutated_payloads_decode_or_raise_the_specific_error(topic: Topic, data:
 @given(
     linear=st.floats(allow_nan=False, allow_infinity=False),
     angular=st.floats(allow_nan=False, allow_infinity=False),
-    seq=st.integers(0, 2**63), source=st.text(max_size=64),
+    seq=st.integers(0, 2**63 - 1), source=st.text(max_size=64),
 )
 def test_any_finite_command_round_trips(linear: float, angular: float, seq: int, source: str) -> None:
     message = VelocityCommand(header=Header(stamp_ns=seq, seq=seq), linear_x=linear,
                               angular_z=angular, source=source)
     assert VelocityCommand.decode(message.encode()) == message
+
+
+def test_a_header_beyond_64_bits_cannot_be_encoded() -> None:
+    message = VelocityCommand(header=Header(stamp_ns=0, seq=2**63), linear_x=0.0, angular_z=0.0)
+    with pytest.raises(InvalidMessageError, match="maximum"):
+        message.encode()
 
 
 def test_header_is_part_of_equality() -> None:

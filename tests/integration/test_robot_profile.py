@@ -297,5 +297,7 @@ def test_ease_drive_on_the_robot_profile_serves_the_agent_and_refuses_a_viewer(
             moved = odometry.recv(timeout=5)
             assert moved is not None and moved.message.x - first.message.x > 0.05
     finally:
-        drive.stop()
+        # SIGTERM: `ease drive` stops its drivers and the emulator (a SIGKILL would orphan them).
+        drive.terminate(60)
+    assert drive.process.returncode == 0, drive.stderr_text()[-3000:]
     assert "Traceback" not in drive.stderr_text()

@@ -1,12 +1,12 @@
 """The twin's gymnasium environments by name (`EaseTrack-Room-v0`, `-City-`, `-Urban-`,
-`-Office-`). Registering names imports nothing of the twin: pybullet and the world load only
-when an environment is made."""
+`-Office-`: one per registered scenario). Registering names imports nothing of the twin:
+pybullet and the world load only when an environment is made."""
 
 from __future__ import annotations
 
 import gymnasium as gym
 
-SCENARIOS = ("room", "city", "urban", "office")
+from sim_twin.scenarios import SCENARIOS  # data only: no pybullet
 
 
 def register_environments() -> None:

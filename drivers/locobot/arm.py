@@ -39,14 +39,6 @@ STATE_ADDRESS, STATE_LENGTH = 126, 10
 _X_SERIES = TABLES[Model.XM430_W350]  # the items used here sit at the same address on every model
 
 
-def profile_for(duration: float | None) -> int:
-    """The time-based profile (ms) for a command's duration: the default for None or 0, and
-    never below MIN_PROFILE_MS (the message schema bounds it above)."""
-    if duration is None or duration <= 0:
-        return ARM_PROFILE_MS
-    return max(MIN_PROFILE_MS, round(duration * 1000))
-
-
 def _address(item: str) -> int:
     return _X_SERIES[item].address
 POSITION_MODE = 3
@@ -58,6 +50,14 @@ ARM_PROFILE_MS, ARM_ACCELERATION_MS = 2000, 300  # Interbotix defaults (time-bas
 MIN_PROFILE_MS = 2 * ARM_ACCELERATION_MS
 HEAD_PROFILE, HEAD_ACCELERATION = 131, 15  # Interbotix defaults (velocity-based)
 SLEEP_TIMEOUT_S = 3.0
+
+
+def profile_for(duration: float | None) -> int:
+    """The time-based profile (ms) for a command's duration: the default for None or 0, and
+    never below MIN_PROFILE_MS (the message schema bounds it above)."""
+    if duration is None or duration <= 0:
+        return ARM_PROFILE_MS
+    return max(MIN_PROFILE_MS, round(duration * 1000))
 
 
 def _i32(value: int) -> bytes:

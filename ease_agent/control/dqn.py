@@ -60,7 +60,10 @@ def n_step_targets(rewards: torch.Tensor, terminal: torch.Tensor, bootstrap: tor
     """TD targets (T x B) for each step of a window: up to `n` rewards from it on, then the
     bootstrap value of the state reached (`bootstrap[t]`: max target Q after step t). Near the
     window's end fewer rewards are summed; an episode's end stops both the sum and the bootstrap.
-    With n = 1 this is r_t + gamma * (not terminal_t) * bootstrap_t."""
+    With n = 1 this is r_t + gamma * (not terminal_t) * bootstrap_t, computed as one expression:
+    the paper's default stays off the per-step loop on the learner's every update."""
+    if n == 1:
+        return rewards + gamma * bootstrap * (~terminal).float()
     steps = rewards.shape[0]
     targets = torch.empty_like(rewards)
     for t in range(steps):

@@ -2,7 +2,7 @@
 
 A process reads them from its config file's [bus] table, overridden by the command line (the
 options are derived from `BusOptions`' fields, not restated). A process that starts others
-(`ease drive`, `ease sim`, the benchmarks) passes them on with `bus_arguments`, so a child joins
+(`ease drive`, `ease sim`) passes them on with `bus_arguments`, so a child joins
 exactly the bus its parent did: the same robot, profile, router and credentials. Paths are made
 absolute on load (a config's relative to its file, the command line's to the working folder),
 so they mean the same in a child started elsewhere.

@@ -26,6 +26,7 @@ from ease_agent.models import DEFAULT_CHECKPOINT
 from ease_agent.perception.pipeline import PerceptionResult
 from ease_agent.perception.publishing import PerceptionPublisher
 from ease_agent.runtime.adaptation import OnlineAdaptation
+from ease_agent.runtime.frames import SequenceCounter, UnusableFrame, frame_to_rgb
 from ease_agent.runtime.offpath import OffPathWorker
 from firmware_bridge.bus.messages import AgentState, AgentStatus, RawImage, VelocityCommand
 from firmware_bridge.bus.node import Node
@@ -57,7 +58,9 @@ class AgentConfig:
 class AgentCounters:
     frames_in: int = 0
     processed: int = 0
-    skipped: int = 0
+    sequence: SequenceCounter = field(default_factory=SequenceCounter)
+    refused: int = 0  # valid frames the models cannot take (depth images)
+    step_errors: int = 0  # frames whose processing failed; the base was told to stop
     latencies_ms: list[float] = field(default_factory=list)
     searches: int = 0
 
@@ -92,7 +95,6 @@ class EaseAgent:
             self._rerun_log = rerun_log
             self.rerun = OffPathWorker("rerun-log", lambda item: rerun_log.log(*item), capacity=64)
         self.adaptation = OnlineAdaptation(self.perception.predictor) if config.learn_online else None
-        self.last_seq: int | None = None
         self.action = "stop"
         self.holding_reason = "waiting for the first camera frame"
         self.started = time.monotonic()
@@ -115,12 +117,6 @@ class EaseAgent:
             self.inputs.estop = item.message.engaged
         self.inputs.base_alive = any(name in self.nodes.alive for name in self.config.base_nodes)
 
-    def _count_frame(self, seq: int) -> None:
-        self.counters.frames_in += 1
-        if self.last_seq is not None and seq > self.last_seq + 1:
-            self.counters.skipped += seq - self.last_seq - 1
-        self.last_seq = seq
-
     def step(self, timeout: float) -> None:
         """Wait up to `timeout` for the newest frame, then command the base once."""
         item = self.frames.recv(timeout=timeout)
@@ -130,8 +126,16 @@ class EaseAgent:
             self._command(0.0, 0.0, now)
             return
         frame = item.message
-        self._count_frame(frame.header.seq)
-        image = frame.to_array()
+        self.counters.frames_in += 1
+        self.counters.sequence.count(frame.header.seq)
+        try:
+            image = frame_to_rgb(frame)
+        except UnusableFrame as exc:
+            self.counters.refused += 1
+            if self.counters.refused <= 3:
+                log.warning("camera frame refused: %s", exc)
+            self._command(0.0, 0.0, now)  # no usable frame is no frame: the filter times it out
+            return
         decision = self.controller.decide(image, frame.header.stamp_ns)
         self.counters.searches += decision.searching
         self.inputs.last_frame_at = now
@@ -164,23 +168,40 @@ class EaseAgent:
         interventions = dict(self.command_filter.interventions)
         if self.counters.searches:
             interventions["search_when_lost"] = self.counters.searches
+        for name, count in (("frames_refused", self.counters.refused),
+                            ("sequence_restarts", self.counters.sequence.restarts),
+                            ("step_errors", self.counters.step_errors)):
+            if count:
+                interventions[name] = count
         if self.rerun is not None and self.rerun.dropped:
             interventions["rerun_items_dropped"] = self.rerun.dropped
         return AgentStatus(
             state=state, reason=self.holding_reason[:256], rate_hz=self.counters.processed / elapsed,
             latency_p50_ms=self.counters.latency(0.5), latency_p99_ms=self.counters.latency(0.99),
             frames_in=self.counters.frames_in, frames_processed=self.counters.processed,
-            frames_skipped=self.counters.skipped, action=self.action, interventions=interventions)
+            frames_skipped=self.counters.sequence.skipped, action=self.action, interventions=interventions)
 
     def run(self, stop: threading.Event, duration: float | None = None) -> None:
         self.status.publish(self.status_message(AgentState.STARTING))
         next_status = time.monotonic() + self.config.status_every_s
         deadline = None if duration is None else time.monotonic() + duration
         while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
-            self.step(timeout=self.config.tick_s)
+            self._guarded_step()
             if time.monotonic() >= next_status:
                 self.status.publish(self.status_message())
                 next_status += self.config.status_every_s
+
+    def _guarded_step(self) -> None:
+        """One step, whose failure on one frame (a bug, an input nobody foresaw) is counted,
+        logged and answered with a stop, instead of ending the agent and leaving the base to its
+        watchdog."""
+        try:
+            self.step(timeout=self.config.tick_s)
+        except Exception:
+            self.counters.step_errors += 1
+            if self.counters.step_errors <= 3 or self.counters.step_errors % 100 == 0:
+                log.exception("agent step failed (%d so far); commanding a stop", self.counters.step_errors)
+            self.commands.publish(VelocityCommand(linear_x=0.0, angular_z=0.0, source="ease_agent"))
 
     def close(self) -> AgentStatus:
         """Stop the base, say so, and finish the off-path work. Returns the final status."""

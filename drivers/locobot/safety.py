@@ -19,8 +19,62 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TypeGuard
 
+from firmware_bridge.bus.estop import EstopLatch
 from firmware_bridge.protocols.kobuki.kinematics import MAX_ANGULAR_RAD_S, MAX_LINEAR_M_S
+
+
+def _number(value: float) -> str:
+    return f"{value:.10g}"
+
+
+@dataclass(frozen=True)
+class Range:
+    """The numbers a setting may take: finite, from `low` to `high`, `low` itself excluded when
+    `low_open` (a rate or a deceleration of 0 is as bad as none). `why` names the source."""
+
+    low: float
+    high: float = math.inf
+    unit: str = ""
+    low_open: bool = False
+    why: str = ""
+
+    def admits(self, value: float) -> bool:
+        above_low = value > self.low if self.low_open else value >= self.low
+        return math.isfinite(value) and above_low and value <= self.high  # NaN fails every test
+
+    def __str__(self) -> str:
+        """As in "from 0 to 0.7 m/s", "more than 0 and at most 1 s", "more than 0 m/s^2, finite"."""
+        unit = f" {self.unit}" if self.unit else ""
+        if math.isinf(self.high):
+            span = f"{'more than' if self.low_open else 'at least'} {_number(self.low)}{unit}, finite"
+        elif self.low_open:
+            span = f"more than {_number(self.low)} and at most {_number(self.high)}{unit}"
+        else:
+            span = f"from {_number(self.low)} to {_number(self.high)}{unit}"
+        return f"{span} ({self.why})" if self.why else span
+
+
+def is_real(value: object) -> TypeGuard[int | float]:
+    """An int or a float; bool is an int to Python but never a number in a config."""
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+#: What each limit may be. Without these a config could switch a rule off: an infinite watchdog
+#: never trips, a zero deceleration never slows the base, and NaN slips through every clamp (every
+#: comparison with it is false). Hardware reference: the Kobuki's 0.70 m/s and 180 deg/s; nothing
+#: is stated for a CANopen base, so the same maxima hold for it.
+LIMIT_RANGES: dict[str, Range] = {
+    "max_linear": Range(0.0, MAX_LINEAR_M_S, "m/s", why="the Kobuki's top speed"),
+    "max_angular": Range(0.0, MAX_ANGULAR_RAD_S, "rad/s", why="the Kobuki's 180 deg/s"),
+    "accel_linear": Range(0.0, unit="m/s^2", low_open=True),
+    "decel_linear": Range(0.0, unit="m/s^2", low_open=True),
+    "accel_angular": Range(0.0, unit="rad/s^2", low_open=True),
+    "decel_angular": Range(0.0, unit="rad/s^2", low_open=True),
+    # A long watchdog is as good as none: 1 s lets the base run 0.7 m blind (the vendor: 0.6 s).
+    "watchdog_s": Range(0.0, 1.0, "s", low_open=True, why="a longer one lets the base run on blind"),
+}
 
 
 @dataclass(frozen=True)
@@ -35,6 +89,13 @@ class BaseLimits:
     decel_angular: float = 4.2
     watchdog_s: float = 0.5
 
+    def __post_init__(self) -> None:
+        # Checked here as well as in the config loader: BaseLimits is built in code too (the twin).
+        for name, allowed in LIMIT_RANGES.items():
+            value = getattr(self, name)
+            if not (is_real(value) and allowed.admits(value)):
+                raise ValueError(f"BaseLimits {name} = {value!r}: must be a number {allowed}")
+
 
 @dataclass
 class SafetyCounters:
@@ -43,7 +104,6 @@ class SafetyCounters:
     watchdog_stops: int = 0
     bumper_refusals: int = 0
     interlock_stops: int = 0
-    estop_engagements: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return dict(self.__dict__)
@@ -74,8 +134,7 @@ class BaseSafety:
         self._request = (0.0, 0.0)
         self._request_at: float | None = None
         self._output = (0.0, 0.0)
-        self._estop = False
-        self._estop_reason = ""
+        self.estop = EstopLatch()
         self._bumper = False
         self._hazard = ""  # cliff or wheel drop, while active
         self._needs_fresh_after: float | None = None  # commands must be newer than this
@@ -94,12 +153,24 @@ class BaseSafety:
         self._request, self._request_at = limited, now
         self._watchdog_tripped = False
 
-    def on_estop(self, engaged: bool, now: float, reason: str = "") -> None:
-        if engaged and not self._estop:
-            self.counters.estop_engagements += 1
-        if not engaged and self._estop:
-            self._needs_fresh_after = now  # release alone does not move the base
-        self._estop, self._estop_reason = engaged, reason if engaged else ""
+    def on_estop(self, now: float, source: str = "", reason: str = "") -> None:
+        """Engage the emergency stop; it latches until released by `on_release`."""
+        self.estop.engage(source, reason)
+
+    def on_release(self, now: float, source: str = "") -> bool:
+        """Release what `source` engaged (the operator: everything); whether it un-latched."""
+        released = self.estop.release(source)
+        if released:
+            self.released(now)
+        return released
+
+    def released(self, now: float) -> None:
+        """The e-stop was un-latched at `now`: the release alone does not move the base."""
+        self._needs_fresh_after = now
+
+    def counter_values(self) -> dict[str, int]:
+        return {**self.counters.as_dict(), "estop_engagements": self.estop.engagements,
+                "estop_releases_refused": self.estop.releases_refused}
 
     def on_sensors(self, *, bumper: bool, cliff: bool, wheel_drop: bool, now: float) -> None:
         self._bumper = bumper
@@ -117,13 +188,17 @@ class BaseSafety:
     # -- output -----------------------------------------------------------------------------
 
     @property
+    def _estop(self) -> bool:
+        return self.estop.latched
+
+    @property
     def estop_latched(self) -> bool:
-        return self._estop
+        return self.estop.latched
 
     def active_faults(self) -> list[str]:
         faults = []
         if self._estop:
-            faults.append(f"emergency stop latched{': ' + self._estop_reason if self._estop_reason else ''}")
+            faults.append(self.estop.describe())
         if self._hazard:
             faults.append(f"{self._hazard} detected: motion refused until it clears")
         if self._bumper:

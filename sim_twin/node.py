@@ -196,7 +196,7 @@ class TwinNode:
         faults = self.safety.active_faults()
         self._base_status.publish(BaseStatus(
             link=LinkState.ALIVE, firmware_version="twin", counters={
-                **self.safety.counters.as_dict(), "rejected_commands": self.intake.rejected},
+                **self.safety.counter_values(), "rejected_commands": self.intake.rejected},
             faults=tuple(faults), estop_latched=self.safety.estop_latched))
         self._arm_status.publish(DriverStatus(
             driver="arm", state=DriverState.RUNNING, rate_hz=100.0,

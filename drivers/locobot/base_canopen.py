@@ -137,7 +137,7 @@ class CanopenBaseDriver:
             return
         self._next_status = now + 1.0
         faults = self.safety.active_faults() + ([self.fault] if self.fault else [])
-        counters = {**self.safety.counters.as_dict(), "rejected_commands": self.intake.rejected,
+        counters = {**self.safety.counter_values(), "rejected_commands": self.intake.rejected,
                     "recoveries": self.recoveries}
         self._status_out.publish(BaseStatus(link=self.state, counters=counters,
                                             faults=tuple(faults[:64]),

@@ -198,7 +198,7 @@ class KobukiBaseDriver:
         faults = self.safety.active_faults()
         if self.state is not LinkState.ALIVE:
             faults.append(self._last_error or f"base link {self.state.value}")
-        counters = {**self.parser.stats.as_dict(), **self.safety.counters.as_dict(),
+        counters = {**self.parser.stats.as_dict(), **self.safety.counter_values(),
                     "rejected_commands": self.intake.rejected, "reconnects": self.reconnects,
                     "commands_sent": self.commands_sent}
         self._status_out.publish(BaseStatus(

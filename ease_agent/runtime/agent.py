@@ -28,6 +28,7 @@ from ease_agent.perception.publishing import PerceptionPublisher
 from ease_agent.runtime.adaptation import OnlineAdaptation
 from ease_agent.runtime.frames import SequenceCounter, UnusableFrame, frame_to_rgb
 from ease_agent.runtime.offpath import OffPathWorker
+from firmware_bridge.bus.estop import EstopIntake, EstopLatch
 from firmware_bridge.bus.messages import AgentState, AgentStatus, RawImage, VelocityCommand
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
@@ -82,7 +83,7 @@ class EaseAgent:
         self.counters = AgentCounters()
         self.frames = node.subscribe(Topic.CAMERA_COLOR, newest_only=True)
         self.sensors = node.subscribe(Topic.BASE_SENSORS, newest_only=True)
-        self.estop = node.subscribe(Topic.SAFETY_ESTOP, capacity=16)
+        self.estop = EstopIntake(node, EstopLatch())
         self.nodes = node.watch_nodes()
         self.commands = node.publisher(Topic.BASE_CMD_VEL)
         self.status = node.publisher(Topic.AGENT_STATUS)
@@ -113,8 +114,8 @@ class EaseAgent:
     def _refresh_inputs(self) -> None:
         while (item := self.sensors.recv(0)) is not None:
             self.inputs.sensors = item.message
-        while (item := self.estop.recv(0)) is not None:
-            self.inputs.estop = item.message.engaged
+        self.estop.take()
+        self.inputs.estop = self.estop.latch.latched
         self.inputs.base_alive = any(name in self.nodes.alive for name in self.config.base_nodes)
 
     def step(self, timeout: float) -> None:

@@ -10,8 +10,9 @@ explained at once instead of being dropped by the router without a word.
 Every identity may subscribe to everything of its robot; it may announce the liveliness tokens
 of its own nodes only (`NODES`: the agent decides whether a base is alive from the drivers' and
 the twin's tokens, so a viewer must not be able to pose as one); only the agent (and an operator,
-for the emergency stop) may publish commands; drivers and the twin publish their sensors; a
-viewer (the recorder, `ease echo`, a workstation) only listens.
+for the emergency stop) may publish commands, and only the operator may release the emergency
+stop; drivers and the twin publish their sensors; a viewer (the recorder, `ease echo`, a
+workstation) only listens.
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ PUBLISHERS: dict[Role, frozenset[Identity]] = {
     Role.ARM: frozenset({Identity.DRIVERS, Identity.TWIN}),
     Role.AGENT: frozenset({Identity.AGENT}),
     Role.SAFETY: frozenset({Identity.AGENT, Identity.OPERATOR}),
+    # The agent and the drivers may engage the emergency stop; only a person may release it.
+    Role.OPERATOR: frozenset({Identity.OPERATOR}),
     Role.TWIN: frozenset({Identity.TWIN}),
 }
 

@@ -53,6 +53,7 @@ class Topic(enum.StrEnum):
     ARM_STATUS = "arm/status"
     PAN_TILT_COMMAND = "pan_tilt/command"
     SAFETY_ESTOP = "safety/estop"
+    SAFETY_ESTOP_RELEASE = "safety/estop_release"
     AGENT_EVENTS = "agent/events"
     AGENT_KEYFRAMES = "agent/keyframes"
     AGENT_STATUS = "agent/status"
@@ -67,6 +68,7 @@ class Role(enum.StrEnum):
     ARM = "arm driver or twin"
     AGENT = "agent"
     SAFETY = "agent or operator"
+    OPERATOR = "operator"
     TWIN = "twin"
 
 
@@ -161,7 +163,11 @@ REGISTRY: tuple[TopicSpec, ...] = (
               "Goal angles for the camera's pan/tilt head."),
     TopicSpec(Topic.SAFETY_ESTOP, EmergencyStop,
               QoS(Priority.REAL_TIME, Congestion.BLOCK, express=True), Role.SAFETY, None,
-              "Emergency stop: engaged latches in the base driver until released."),
+              "Emergency stop: engaged latches in the base until released on safety/estop_release."),
+    TopicSpec(Topic.SAFETY_ESTOP_RELEASE, EmergencyStop,
+              QoS(Priority.REAL_TIME, Congestion.BLOCK, express=True), Role.OPERATOR, None,
+              "Emergency stop release (engaged false): only the operator may publish it; the base "
+              "takes it from the source that engaged or from the operator."),
     TopicSpec(Topic.AGENT_EVENTS, EventBoundary, _EVENT, Role.AGENT, None,
               "Event boundaries, each as soon as the detector confirms it."),
     TopicSpec(Topic.AGENT_KEYFRAMES, Keyframe, _EVENT, Role.AGENT, None,

@@ -55,7 +55,8 @@ def test_the_agent_drives_from_frames_and_stops_when_they_stop(spawn, profile, s
         drain(commands)  # what was already decided before the stop arrived
         held = newest(commands, 1.5)
         assert held and all(m.linear_x == 0 and m.angular_z == 0 for m in held)
-        publish_for(estop, EmergencyStop(engaged=False, source="test"), 0.3)
+        release = node.publisher(Topic.SAFETY_ESTOP_RELEASE)
+        publish_for(release, EmergencyStop(engaged=False, source="test"), 0.3)
 
         # Stop the twin: no frames and no base. The agent commands stops and says why.
         twin.terminate()

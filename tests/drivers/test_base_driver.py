@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -44,6 +46,7 @@ class Base:
         self.node, self.robot, self.status = node, robot, status
         self.commands = node.publisher(Topic.BASE_CMD_VEL)
         self.estop = node.publisher(Topic.SAFETY_ESTOP)
+        self.release = node.publisher(Topic.SAFETY_ESTOP_RELEASE)
 
     def drive(self, linear: float, angular: float, seconds: float) -> None:
         deadline = time.monotonic() + seconds
@@ -114,7 +117,13 @@ def test_emergency_stop_latches_until_released(base: Base) -> None:
     base.drive(0.2, 0.0, 1.0)
     assert base.speed == 0
     base.status_where(lambda s: s.estop_latched and any("hand on the button" in f for f in s.faults))
-    base.estop.publish(EmergencyStop(engaged=False, source="test"))
+    base.estop.publish(EmergencyStop(engaged=False, source="test"))  # on the engage topic: refused
+    base.release.publish(EmergencyStop(engaged=False, source="ease_agent"))  # not who engaged it
+    base.drive(0.2, 0.0, 1.0)
+    assert base.speed == 0
+    status = base.status_where(lambda s: s.counters.get("estop_releases_refused", 0) >= 2)
+    assert status.estop_latched and any("latched by test" in f for f in status.faults)
+    base.release.publish(EmergencyStop(engaged=False, source="test"))
     base.drive(0.2, 0.0, 1.0)
     assert base.speed > 0
 
@@ -196,3 +205,24 @@ def test_garbage_on_the_serial_line_is_counted_and_the_packets_after_it_still_dr
     assert after["packets"] > before["packets"]
     base.drive(0.2, 0.0, 1.0)
     assert base.speed > 0  # commands still work after all that
+
+
+def _ease_estop(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "ease_cli.main", "estop", *args], capture_output=True,
+                          text=True, timeout=60)
+
+
+def test_ease_estop_engages_and_only_the_engager_or_the_operator_releases(base: Base) -> None:
+    base.drive(0.2, 0.0, 1.0)
+    engaged = _ease_estop("engage", "--source", "ease_agent", "--reason", "person too close")
+    assert engaged.returncode == 0 and "latched" in engaged.stdout, engaged.stdout + engaged.stderr
+    base.drive(0.2, 0.0, 1.0)
+    assert base.speed == 0
+    refused = _ease_estop("release", "--source", "twin")
+    assert refused.returncode == 1 and "was refused" in refused.stdout, refused.stdout + refused.stderr
+    base.drive(0.2, 0.0, 1.0)
+    assert base.speed == 0
+    released = _ease_estop("release")  # the operator's
+    assert released.returncode == 0 and "clear" in released.stdout, released.stdout + released.stderr
+    base.drive(0.2, 0.0, 1.0)
+    assert base.speed > 0

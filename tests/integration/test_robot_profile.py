@@ -20,7 +20,7 @@ from waiting import publish_for, wait_for
 
 from ease_cli.options import bus_options, load_config
 from firmware_bridge.bus import certificates, security
-from firmware_bridge.bus.messages import VelocityCommand
+from firmware_bridge.bus.messages import EmergencyStop, VelocityCommand
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.profiles import Credentials, ProfileError, SessionProfile, free_port
 from firmware_bridge.bus.topics import Topic, spec
@@ -112,6 +112,35 @@ def test_the_access_table_follows_the_registry_and_denies_by_default() -> None:
     assert security.may_publish("operator", Topic.SAFETY_ESTOP) and not security.may_publish("operator",
                                                                                             Topic.BASE_CMD_VEL)
     assert not security.may_publish("nobody", Topic.AGENT_STATUS)
+    # The agent may engage the emergency stop, never release it; only a person may.
+    assert security.may_publish("agent", Topic.SAFETY_ESTOP)
+    assert security.allowed_publishers(Topic.SAFETY_ESTOP_RELEASE) == {security.Identity.OPERATOR}
+
+
+@pytest.mark.timeout(180)
+def test_only_the_operator_releases_the_emergency_stop(robot_files: tuple[Path, int],
+                                                        start_router: Callable[[], Peer]) -> None:
+    folder, _ = robot_files
+    start_router()
+    release = EmergencyStop(engaged=False, source="operator").encode()
+    with Node("base_driver", profile=profile_of(folder)("drivers")) as drivers:
+        heard = drivers.subscribe(Topic.SAFETY_ESTOP_RELEASE, capacity=64)
+        with Node("agent", profile=profile_of(folder)("agent")) as agent:
+            with pytest.raises(security.AccessDenied, match="only for operator"):
+                agent.publisher(Topic.SAFETY_ESTOP_RELEASE)
+            # Around its node, posing as the operator in the payload: the router drops it.
+            raw = agent.session.declare_publisher(spec(Topic.SAFETY_ESTOP_RELEASE).key("locobot"))
+            time.sleep(1.0)
+            for _ in range(10):
+                raw.put(release)
+                time.sleep(0.02)
+            assert heard.recv(1.5) is None
+        with Node("operator", profile=profile_of(folder)("operator")) as operator:
+            publisher = operator.publisher(Topic.SAFETY_ESTOP_RELEASE)
+            time.sleep(1.0)
+            publisher.publish(EmergencyStop(engaged=False, source="operator"))
+            item = heard.recv(5.0)
+            assert item is not None and item.message.source == "operator"
 
 
 @pytest.mark.timeout(180)

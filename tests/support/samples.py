@@ -82,6 +82,7 @@ def sample_messages() -> dict[Topic, Message]:
         Topic.PAN_TILT_COMMAND: PanTiltCommand(header=header, pan=0.4, tilt=-0.2),
         Topic.SAFETY_ESTOP: EmergencyStop(header=header, engaged=True, source="operator",
                                           reason="test"),
+        Topic.SAFETY_ESTOP_RELEASE: EmergencyStop(header=header, engaged=False, source="operator"),
         Topic.AGENT_EVENTS: EventBoundary(header=header, event_index=3, frame_seq=120,
                                           frame_stamp_ns=1_700_000_000_000_000_000,
                                           segment_start_seq=80, score=2.25),

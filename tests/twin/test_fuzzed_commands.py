@@ -19,7 +19,8 @@ from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic, spec
 
 pytestmark = pytest.mark.integration
-COMMANDS = [Topic.BASE_CMD_VEL, Topic.SAFETY_ESTOP, Topic.ARM_JOINT_COMMAND, Topic.PAN_TILT_COMMAND]
+COMMANDS = [Topic.BASE_CMD_VEL, Topic.SAFETY_ESTOP, Topic.SAFETY_ESTOP_RELEASE, Topic.ARM_JOINT_COMMAND,
+            Topic.PAN_TILT_COMMAND]
 #: Well-formed commands the robot must still refuse: joints it does not have, and a head turned past
 #: its limits (the message allows any finite angle; the limits are the driver's).
 UNKNOWN_JOINTS = st.lists(st.sampled_from(["elbow_x", "gripper_2", "shoulder ", "WAIST"]), min_size=1,

@@ -73,12 +73,13 @@ def test_cliff_or_wheel_drop_stops_until_cleared_and_a_fresh_command(hazard: str
 def test_emergency_stop_latches_until_released_then_needs_a_fresh_command() -> None:
     safety = BaseSafety(BaseLimits(accel_linear=100.0))
     safety.on_command(0.3, 0.0, now=0.0)
-    safety.on_estop(True, now=0.01, reason="operator")
+    safety.on_estop(now=0.01, source="ease_agent", reason="person too close")
     for t in (0.02, 0.1, 0.2):
         safety.on_command(0.3, 0.0, now=t)
         assert safety.output(t + 0.001, DT).linear == 0.0
-    assert safety.estop_latched and "operator" in safety.active_faults()[0]
-    safety.on_estop(False, now=0.3)
+    assert safety.estop_latched and "ease_agent: person too close" in safety.active_faults()[0]
+    assert safety.on_release(now=0.3) is False and safety.estop_latched  # not who engaged it
+    assert safety.on_release(now=0.3, source="ease_agent") is True
     assert safety.output(0.31, DT).linear == 0.0  # released, but the old command is stale
     safety.on_command(0.3, 0.0, now=0.32)
     assert safety.output(0.33, DT).linear > 0
@@ -100,3 +101,16 @@ def test_non_finite_command_is_refused() -> None:
 
 def test_no_command_means_no_motion() -> None:
     assert BaseSafety().output(1.0, DT).linear == 0.0
+
+
+def test_an_estop_engaged_by_two_sources_needs_both_releases_or_the_operators() -> None:
+    safety = BaseSafety()
+    safety.on_estop(now=0.0, source="ease_agent")
+    safety.on_estop(now=0.1, source="base_driver")
+    assert safety.on_release(now=0.2, source="ease_agent") is False and safety.estop_latched
+    assert "base_driver" in safety.active_faults()[0] and "ease_agent" not in safety.active_faults()[0]
+    assert safety.on_release(now=0.3, source="twin") is False and safety.estop_latched
+    safety.on_estop(now=0.4, source="ease_agent")
+    assert safety.on_release(now=0.5, source="operator") is True and not safety.estop_latched
+    assert safety.counter_values()["estop_engagements"] == 1
+    assert safety.counter_values()["estop_releases_refused"] == 1

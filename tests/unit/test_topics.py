@@ -48,7 +48,7 @@ def test_resolve_accepts_key_or_name_and_names_the_known_topics_otherwise() -> N
 def test_motor_commands_outrank_camera_frames_and_streams_drop() -> None:
     camera = topics.spec(Topic.CAMERA_COLOR).qos
     for command in (Topic.BASE_CMD_VEL, Topic.ARM_JOINT_COMMAND, Topic.PAN_TILT_COMMAND,
-                    Topic.SAFETY_ESTOP):
+                    Topic.SAFETY_ESTOP, Topic.SAFETY_ESTOP_RELEASE):
         qos = topics.spec(command).qos
         assert PRIORITY_ORDER.index(qos.priority) < PRIORITY_ORDER.index(camera.priority)
         assert qos.express

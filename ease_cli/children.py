@@ -6,6 +6,7 @@ its stderr echoed with a prefix and the last lines kept for error messages, stop
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -15,7 +16,17 @@ from dataclasses import dataclass, field
 from ease_cli.options import UsageError
 from firmware_bridge.bus.options import bus_arguments
 
-__all__ = ["Child", "bus_arguments", "spawn", "stop"]
+__all__ = ["Child", "bus_arguments", "describe_exit", "spawn", "stop"]
+
+
+def describe_exit(returncode: int) -> str:
+    """A process's end in words: "exit status 1", "killed by SIGKILL"."""
+    if returncode < 0:
+        try:
+            return f"killed by {signal.Signals(-returncode).name}"
+        except ValueError:
+            return f"killed by signal {-returncode}"
+    return f"exit status {returncode}"
 
 
 @dataclass

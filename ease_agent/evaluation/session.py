@@ -25,6 +25,10 @@ class SessionObserver:
         self._truth = node.subscribe(Topic.SIM_GROUND_TRUTH, capacity=100_000)
         self._events = node.subscribe(Topic.AGENT_EVENTS, capacity=10_000)
         self._keyframes = node.subscribe(Topic.AGENT_KEYFRAMES, capacity=10_000)
+        self._status = node.subscribe(Topic.AGENT_STATUS, newest_only=True)
+        #: The agent's newest status on the bus (once a second): the summary's source when the
+        #: agent dies without printing its final one.
+        self.last_status: AgentStatus | None = None
         self.truths: list[GroundTruth] = []
         self.events: list[EventBoundary] = []
         self.keyframes = 0
@@ -43,9 +47,10 @@ class SessionObserver:
                 self.truths.append(item.message)
         self.events += [i.message for i in iter(lambda: self._events.recv(0), None)]
         self.keyframes += sum(1 for _ in iter(lambda: self._keyframes.recv(0), None))
+        if (status := self._status.recv(0)) is not None:
+            self.last_status = status.message
 
-    def summary(self, final_status_json: str, rrd: Path | None, mcap: Path | None = None) -> dict[str, Any]:
-        status = AgentStatus.decode(final_status_json.encode())
+    def summary(self, status: AgentStatus, rrd: Path | None, mcap: Path | None = None) -> dict[str, Any]:
         return session_summary(self.truths, self.events, self.keyframes, status,
                                {"rrd": str(rrd) if rrd else None, "mcap": str(mcap) if mcap else None})
 

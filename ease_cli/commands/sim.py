@@ -11,10 +11,14 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ease_cli import children
 from ease_cli.options import BusOptions, UsageError, check_scenario
+
+if TYPE_CHECKING:
+    from ease_agent.evaluation.session import SessionObserver
+    from firmware_bridge.bus.messages import AgentStatus
 
 START_TIMEOUT_S = 90.0  # the agent loads torch and its checkpoint; slow on a busy 2-core machine
 STOP_TIMEOUT_S = 15.0
@@ -66,6 +70,8 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     say = (lambda text: print(text, file=sys.stderr, flush=True)) if args.json else print
     with Node("sim", robot=bus.robot, profile=bus.session_profile(), announce=False) as node:
         observer = SessionObserver(node)
+        began = watched_until = time.monotonic()
+        ended = None
         try:
             if not args.no_record:  # the recorder first, so the session is recorded from the first frame
                 record_command = _python("record", "--out", str(mcap), "--no-progress", *privacy, *bus_args)
@@ -90,34 +96,67 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
             observer.start()  # score from the moment the agent is up
             say(f"ease sim: twin and agent running in {args.scenario} (seed {args.seed}) "
                 f"for {args.duration:g} s")
-            deadline = time.monotonic() + args.duration + STOP_TIMEOUT_S
-            while agent.process.poll() is None and time.monotonic() < deadline:
-                observer.pump(timeout=0.5)
-            if agent.process.poll() is None:
-                raise UsageError("the agent did not finish in time")
+            began = time.monotonic()
+            ended = _watch(started, agent, observer, began + args.duration + STOP_TIMEOUT_S)
+            watched_until = time.monotonic()
             observer.pump(timeout=0.5)
         except KeyboardInterrupt:
             say("ease sim: interrupted; stopping")
+            ended = "interrupted"
         finally:
             children.stop(list(reversed(started)), STOP_TIMEOUT_S, "ease sim")
-    final = next((line for line in reversed(started[-1].output) if line.startswith("{")), None)
-    if len(started) < (2 if args.no_record else 3) or final is None:
-        problem = " / ".join(started[-1].errors[-3:]) if started else "nothing started"
-        raise UsageError(f"the agent gave no final status: {problem}")
+    if len(started) < (2 if args.no_record else 3):
+        raise UsageError("the session did not start")
+    final, ended = _final_status(started[-1], observer, ended, watched_until - began)
     from firmware_bridge.record.mcap_file import is_finished, salvage_hint
 
     recorded = mcap.is_file() and is_finished(mcap)
     if not recorded and not args.no_record:
         say(f"ease sim: {salvage_hint(mcap) if mcap.is_file() else f'the recorder wrote no {mcap}'}")
     summary = observer.summary(final, None if args.no_record else rrd, mcap if recorded else None)
+    summary["ended_early"] = ended
+    if ended:
+        say(f"ease sim: {ended}; the summary covers the session until then")
     print(json.dumps(summary) if args.json else _format(summary), flush=True)
-    return 0
+    return 1 if ended else 0
+
+
+def _watch(started: list[children.Child], agent: children.Child, observer: SessionObserver,
+           deadline: float) -> str | None:
+    """Score until the agent ends its run; why the session ended early, if another process died
+    first (the agent holds without frames, so there is nothing left to score)."""
+    while agent.process.poll() is None:
+        if time.monotonic() > deadline:
+            raise UsageError("the agent did not finish in time")
+        for child in started:
+            if child is not agent and (code := child.process.poll()) is not None:
+                return f"the {child.name} died ({children.describe_exit(code)})"
+        observer.pump(timeout=0.2)
+    return None
+
+
+def _final_status(agent: children.Child, observer: SessionObserver, ended: str | None,
+                  elapsed_s: float) -> tuple[AgentStatus, str | None]:
+    """The agent's final status (the JSON it prints as it stops) and why the session ended early;
+    when the agent died without one, the newest status it published on the bus stands in."""
+    from firmware_bridge.bus.messages import AgentStatus
+
+    printed = next((line for line in reversed(agent.output) if line.startswith("{")), None)
+    code = agent.process.returncode
+    if printed is not None and code == 0:
+        return AgentStatus.decode(printed.encode()), ended
+    died = f"the agent died ({children.describe_exit(code)}) {elapsed_s:.1f} s into the session"
+    if observer.last_status is None:
+        problem = " / ".join(agent.errors[-3:]) or "no output"
+        raise UsageError(f"{died}, before its first status: {problem}")
+    return observer.last_status, ended or died
 
 
 def _format(summary: dict[str, Any]) -> str:
     events, tracking, latency = summary["events"], summary["tracking"], summary["latency_ms"]
     files = [path for path in (summary["files"]["rrd"], summary["files"]["mcap"]) if path]
-    return "\n".join([
+    partial = [f"partial    {summary['ended_early']}: what follows covers the session until then"]
+    return "\n".join(partial * bool(summary.get("ended_early")) + [
         f"frames     {summary['frames']} processed at {summary['fps']:.1f} fps, {summary['skipped_frames']} "
         "camera frames skipped",
         f"latency    capture to command p50 {latency['p50']:.0f} ms, p99 {latency['p99']:.0f} ms",

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
 import time
 from collections import Counter
 from pathlib import Path
@@ -126,3 +129,26 @@ def test_ease_sim_without_recording_runs_the_twin_and_the_agent_only(spawn, smal
     assert not any(out.iterdir())  # no recording, no Rerun log
     # Neither the twin's nor any other child's pybullet banner reaches the user.
     assert "pybullet build time" not in sim.stderr_text() + "\n".join(sim.lines)
+
+
+def _child_pid(parent: int, pattern: str) -> int | None:
+    found = subprocess.run(["pgrep", "-P", str(parent), "-f", pattern], capture_output=True, text=True)
+    return int(found.stdout.split()[0]) if found.stdout.split() else None
+
+
+@pytest.mark.timeout(240)
+def test_ease_sim_with_a_killed_agent_names_it_and_prints_the_partial_summary(spawn, small_checkpoint,
+                                                                             tmp_path: Path) -> None:
+    sim = spawn("sim", "--duration", "60", "--json", "--no-record", "--checkpoint", str(small_checkpoint),
+                "--out", str(tmp_path / "s"), ease=True)
+    assert wait_for(lambda: "twin and agent running" in sim.stderr_text(), 180), sim.stderr_text()[-3000:]
+    time.sleep(4.0)  # a few of the agent's statuses (one a second) are on the bus
+    agent, twin = (_child_pid(sim.process.pid, f"ease_cli.main {name}") for name in ("agent", "twin"))
+    assert agent is not None and twin is not None
+    os.kill(agent, signal.SIGKILL)
+    assert sim.process.wait(timeout=60) == 1, sim.stderr_text()[-3000:]
+    summary = json.loads(sim.lines[-1])
+    assert "the agent died (killed by SIGKILL)" in summary["ended_early"]
+    assert summary["frames"] > 0 and summary["camera_frames"] > 0 and summary["tracking"]["AL"] > 0
+    assert "the agent died (killed by SIGKILL)" in sim.stderr_text() and "Traceback" not in sim.stderr_text()
+    assert not Path(f"/proc/{twin}").exists()  # the twin was stopped (and reaped) with it

@@ -155,8 +155,9 @@ def _final_status(agent: children.Child, observer: SessionObserver, ended: str |
 def _format(summary: dict[str, Any]) -> str:
     events, tracking, latency = summary["events"], summary["tracking"], summary["latency_ms"]
     files = [path for path in (summary["files"]["rrd"], summary["files"]["mcap"]) if path]
-    partial = [f"partial    {summary['ended_early']}: what follows covers the session until then"]
-    return "\n".join(partial * bool(summary.get("ended_early")) + [
+    ended = summary.get("ended_early")
+    partial = [f"partial    {ended}: what follows covers the session until then"] if ended else []
+    return "\n".join(partial + [
         f"frames     {summary['frames']} processed at {summary['fps']:.1f} fps, {summary['skipped_frames']} "
         "camera frames skipped",
         f"latency    capture to command p50 {latency['p50']:.0f} ms, p99 {latency['p99']:.0f} ms",

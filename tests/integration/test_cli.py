@@ -158,3 +158,7 @@ def test_the_sim_summary_reads_as_text() -> None:
     assert "F1 (relaxed, 15-45 frames) 0.80" in text
     assert "AR -3.6, AL 265" in text and "80 % of frames" in text
     assert "ease review runs/x/agent.rrd runs/x/session.mcap" in text
+    assert "partial" not in text
+    ended = "the agent died (killed by SIGKILL) 12.0 s into the session"
+    partial = _format({**summary, "ended_early": ended})
+    assert partial.startswith(f"partial    {ended}") and "91 processed" in partial

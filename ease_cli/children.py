@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 from ease_cli.options import UsageError
 from firmware_bridge.bus.options import bus_arguments
+from firmware_bridge.parent_watch import supervised_environment
 
 __all__ = ["Child", "bus_arguments", "describe_exit", "spawn", "stop"]
 
@@ -65,8 +66,9 @@ class Child:
 
 
 def spawn(name: str, command: list[str], ready_prefix: str = "ready", echo: bool = True) -> Child:
+    # The child ends with this process even if it is killed (firmware_bridge/parent_watch.py).
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                               env=supervised_environment({**os.environ, "PYTHONUNBUFFERED": "1"}))
     child = Child(name, process, echo=echo)
     threading.Thread(target=child._pump_stderr, daemon=True).start()
     threading.Thread(target=child._pump_stdout, args=(ready_prefix,), daemon=True).start()

@@ -36,6 +36,7 @@ from ease_cli.options import (
     load_config,
 )
 from firmware_bridge.bus.profiles import ProfileError
+from firmware_bridge.parent_watch import die_with_supervisor
 
 
 @dataclass(frozen=True)
@@ -91,6 +92,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    die_with_supervisor()
     args = build_parser().parse_args(argv)
     # SIGTERM ends a node the way Ctrl-C does, so it leaves the bus cleanly. SIGINT is set
     # explicitly too: a process started in the background by a non-interactive shell inherits

@@ -22,6 +22,7 @@ from drivers.locobot.errors import DeviceRefused
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.options import BusOptionsError, add_bus_options, bus_options
 from firmware_bridge.bus.profiles import ProfileError
+from firmware_bridge.parent_watch import die_with_supervisor
 
 EXIT_CONFIG, EXIT_DEVICE = 2, 3
 DRIVERS = ("base", "arm", "camera", "emulator")
@@ -53,6 +54,7 @@ def _make_driver(name: str, node: Node, config: DriveConfig):  # type: ignore[no
 
 
 def main(argv: list[str] | None = None) -> int:
+    die_with_supervisor()
     parser = argparse.ArgumentParser(prog="python -m drivers.locobot.run")
     parser.add_argument("driver", choices=DRIVERS)
     parser.add_argument("--config", type=Path, required=True)

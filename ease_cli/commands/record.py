@@ -1,5 +1,5 @@
 """`ease record`: the bus to MCAP, until Ctrl-C, SIGTERM or `--duration`; `--salvage FILE`
-recovers a recording whose writer was killed."""
+recovers a recording whose writer was killed or that is damaged (skipping the damaged chunks)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,14 @@ import signal
 import sys
 import threading
 import time
+from dataclasses import asdict
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ease_cli.options import BusOptions, UsageError, parse_topics
+
+if TYPE_CHECKING:  # imported where used, so that `ease record --help` stays quick
+    from firmware_bridge.record.salvage import SalvageResult
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,8 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="start a new file after this many seconds")
     parser.add_argument("--duration", type=float, help="stop after this many seconds")
     parser.add_argument("--salvage", type=Path, metavar="FILE",
-                        help="recover an unfinished recording into --out (default FILE-salvaged.mcap) "
-                             "and exit")
+                        help="recover an unfinished or damaged recording into --out (default "
+                             "FILE-salvaged.mcap), report what was lost, and exit")
     parser.add_argument("--json", action="store_true", help="print the final per-topic counts as JSON")
     parser.add_argument("--no-progress", action="store_true", help="no live per-topic counts on stderr")
 
@@ -40,14 +45,31 @@ def _salvage(args: argparse.Namespace) -> int:
         result = salvage(args.salvage, out)
     except SalvageError as exc:
         raise UsageError(str(exc)) from None
-    summary = {"source": str(result.source), "output": str(result.output), "messages": result.messages,
-               "channels": result.channels, "truncated": result.truncated}
     if args.json:
-        print(json.dumps(summary))
+        print(json.dumps({"source": str(result.source), "output": str(result.output),
+                          "messages": result.messages, "channels": result.channels,
+                          "truncated": result.truncated, "lost": result.lost, "expected": result.expected,
+                          "orphaned": result.orphaned, "damaged": [asdict(d) for d in result.damage]}))
     else:
-        tail = " (the open chunk at the end was lost)" if result.truncated else ""
-        print(f"salvaged {result.messages} messages on {result.channels} channels into {result.output}{tail}")
+        print("\n".join(_salvage_report(result)))
     return 0
+
+
+def _salvage_report(result: SalvageResult) -> list[str]:
+    """What was kept, then what was lost and where (damaged parts by byte range and log time)."""
+    of = "" if result.expected is None else f" of {result.expected}"
+    tail = " (the open chunk at the end was lost)" if result.truncated else ""
+    lines = [f"salvaged {result.messages}{of} messages on {result.channels} channels "
+             f"into {result.output}{tail}"]
+    lines += [f"skipped a damaged part: {damage.describe()}" for damage in result.damage]
+    if result.orphaned:
+        lines.append(f"left out {result.orphaned} intact messages: their channel was defined "
+                     "only in a damaged part")
+    if result.damage or result.orphaned:
+        lost = "an unknown number of" if result.lost is None else str(result.lost)
+        lines.append(f"lost {lost} messages in {len(result.damage)} damaged part(s)"
+                     + (" and the open chunk" if result.truncated else ""))
+    return lines
 
 
 def _warn_unfinished(folder: Path, out: Path) -> None:

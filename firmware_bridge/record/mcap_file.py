@@ -2,22 +2,23 @@
 from the registry, payloads verbatim, ZSTD in 1 MiB chunks, and the session's metadata.
 
 A file a writer finished ends with the MCAP magic; one whose writer was killed does not, and
-`is_finished` tells them apart without parsing the whole file.
+`is_finished` tells them apart without parsing the whole file. `check_readable` also refuses a
+finished file that is damaged inside (a flipped byte in a chunk), naming the salvage command.
 """
 
 from __future__ import annotations
 
+import shlex
 from collections.abc import Collection, Iterator
 from pathlib import Path
 from typing import BinaryIO
 
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from firmware_bridge.bus.topics import Topic, TopicSpec
+from firmware_bridge.record.scan import DAMAGE_ERRORS, MAGIC, Damage, ends_with_magic, first_damage, mapped
 
-MAGIC = b"\x89MCAP0\r\n"
 CHUNK_BYTES = 1 << 20
 SESSION_METADATA = "ease.session"
 #: Message encodings as MCAP names them (schema encodings are the registry's own).
@@ -28,19 +29,26 @@ class RecordingError(Exception):
     """A recording that cannot be read as it is (missing, unfinished, damaged)."""
 
 
+def salvage_command(path: Path) -> str:
+    """The command line that recovers `path`, quoted to paste into a shell."""
+    return f"ease record --salvage {shlex.quote(str(path))}"
+
+
 def salvage_hint(path: Path) -> str:
     return (f"{path} is an unfinished recording (its writer was stopped before it finished); "
-            f"recover it with `ease record --salvage {path}`")
+            f"recover it with `{salvage_command(path)}`")
+
+
+def damaged_hint(path: Path, what: Damage | str) -> str:
+    detail = what.describe() if isinstance(what, Damage) else what
+    return (f"{path} is damaged ({detail}); recover everything else in it with `{salvage_command(path)}`, "
+            "which skips the damaged parts and reports what they held")
 
 
 def is_finished(path: Path) -> bool:
     """True if `path` ends with the MCAP magic, as a file whose writer called finish() does."""
-    size = path.stat().st_size
-    if size < 2 * len(MAGIC):
-        return False
-    with path.open("rb") as f:
-        f.seek(-len(MAGIC), 2)
-        return f.read() == MAGIC
+    with mapped(path) as view:
+        return ends_with_magic(view)
 
 
 class McapFile:
@@ -78,27 +86,30 @@ class McapFile:
 
 
 def check_readable(path: Path) -> None:
-    """Raise RecordingError, saying what to do, unless `path` is a finished, readable MCAP file."""
+    """Raise RecordingError, saying what to do, unless `path` is a finished MCAP file that is
+    intact throughout (every chunk decompressed and CRC-checked: one pass over the file)."""
     if not path.is_file():
         raise RecordingError(f"{path} does not exist")
     if not is_finished(path):
         raise RecordingError(salvage_hint(path))
-    try:
-        with path.open("rb") as f:
-            make_reader(f).get_summary()
-    except (McapError, ValueError) as exc:
-        raise RecordingError(f"{path} is not a readable MCAP file: {exc}") from None
+    with path.open("rb") as f:
+        if f.read(len(MAGIC)) != MAGIC:
+            raise RecordingError(f"{path} is not an MCAP file (no MCAP magic at its start)")
+    damage = first_damage(path)
+    if damage is not None:
+        raise RecordingError(damaged_hint(path, damage))
 
 
 def read_messages(path: Path, topics: Collection[Topic] | None = None) -> Iterator[tuple[Topic, int, bytes]]:
     """(registry topic, log time, payload) of a recording in log-time order, for `topics` or all
-    registry topics. A damaged chunk raises RecordingError."""
+    registry topics. A damaged chunk (one that does not decompress, or not to its CRC) raises
+    RecordingError: check_readable finds one before, this is for a file damaged since."""
     wanted = None if topics is None else {t.value for t in topics}
     with path.open("rb") as f:
         try:
-            for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            for _, channel, message in make_reader(f, validate_crcs=True).iter_messages(log_time_order=True):
                 name = channel.metadata.get("topic") or channel.topic.split("/", 1)[-1]
                 if name in Topic._value2member_map_ and (wanted is None or name in wanted):
                     yield Topic(name), message.log_time, message.data
-        except McapError as exc:
-            raise RecordingError(f"{path} is damaged: {exc}") from None
+        except DAMAGE_ERRORS as exc:
+            raise RecordingError(damaged_hint(path, f"{type(exc).__name__}: {exc}")) from None

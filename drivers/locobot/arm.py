@@ -2,9 +2,16 @@
 
 At start it pings every servo of the configured arm (shadows included) and refuses to run with
 a list of the missing ones; then, torque off, it sets operating mode, drive mode, profiles and
-position limits, and turns torque on. Every cycle one sync read brings current, velocity and
-position of every joint; a joint command is checked against every joint's limits and goes out
-as one sync write, or not at all. On shutdown the arm goes to its sleep pose and torque off.
+position limits, arms the servos' Bus Watchdog, and turns torque on. Every cycle one sync read
+brings current, velocity and position of every joint; a joint command is checked against every
+joint's limits and goes out as one sync write, or not at all. On shutdown the arm goes to its
+sleep pose and torque off.
+
+The Bus Watchdog (address 98) is what stops the arm when this process dies: the servos stop by
+themselves once no instruction has come for its time (300 ms), with no process left on the
+host to tell them. The cyclic read keeps it fed. When it ran out while the driver lived (the
+driver stalled), the servos refuse goals until it is cleared, so the driver looks after any
+such gap and once a second, re-arms it, and the next command moves the arm again.
 """
 
 from __future__ import annotations
@@ -17,13 +24,22 @@ import time
 from drivers.locobot.config import DYNAMIXEL_UDEV_HINT, ArmConfig
 from drivers.locobot.errors import DeviceRefused
 from drivers.locobot.rate import RateMeter
-from drivers.locobot.robots import MODELS, ArmModel, JointCommandError, JointSpec, check_joint_command
+from drivers.locobot.robots import (
+    MODELS,
+    ArmModel,
+    JointCommandError,
+    JointSpec,
+    bus_watchdog_units,
+    check_joint_command,
+)
 from firmware_bridge.bus.messages import DriverState, DriverStatus, JointStates
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
 from firmware_bridge.links.serial import SerialConfig, SerialLink, SerialLinkError
 from firmware_bridge.protocols import dynamixel as d
 from firmware_bridge.protocols.dynamixel.control_table import (
+    BUS_WATCHDOG_EXPIRED,
+    BUS_WATCHDOG_UNIT_S,
     TABLES,
     Model,
     current_units_to_amperes,
@@ -50,6 +66,10 @@ ARM_PROFILE_MS, ARM_ACCELERATION_MS = 2000, 300  # Interbotix defaults (time-bas
 MIN_PROFILE_MS = 2 * ARM_ACCELERATION_MS
 HEAD_PROFILE, HEAD_ACCELERATION = 131, 15  # Interbotix defaults (velocity-based)
 SLEEP_TIMEOUT_S = 3.0
+#: A gap since the last instruction this near the watchdog's time may have let it run out (the
+#: servos' clock is not ours): the driver looks before it sends anything else.
+WATCHDOG_SUSPECT_FRACTION = 0.8
+_WATCHDOG_ITEM = _X_SERIES["bus_watchdog"]
 
 
 def profile_for(duration: float | None) -> int:
@@ -71,6 +91,10 @@ class ArmDriver:
         self.node = node
         self.config = config
         self.arm: ArmModel = MODELS[config.model]
+        self.watchdog_units = bus_watchdog_units(self.arm, config.rate_hz)
+        self.watchdog_s = self.watchdog_units * BUS_WATCHDOG_UNIT_S
+        #: When this driver last sent the servos an instruction (what feeds their watchdog).
+        self._fed_at = time.monotonic()
         self.link = SerialLink(SerialConfig(config.port, config.baud, udev_hint=DYNAMIXEL_UDEV_HINT))
         try:
             self.link.open()
@@ -81,7 +105,8 @@ class ArmDriver:
         self.pan_tilt_commands = node.subscribe(Topic.PAN_TILT_COMMAND, capacity=32)
         self._states_out = node.publisher(Topic.ARM_JOINT_STATES)
         self._status_out = node.publisher(Topic.ARM_STATUS)
-        self.counters = {"cycles": 0, "sync_read_failures": 0, "commands": 0, "rejected_commands": 0}
+        self.counters = {"cycles": 0, "sync_read_failures": 0, "commands": 0, "rejected_commands": 0,
+                         "bus_watchdog_expiries": 0}
         self.faults: dict[str, str] = {}
         self.last_rejection = ""
         self.rate = RateMeter()
@@ -112,7 +137,12 @@ class ArmDriver:
         self.bus.write_no_reply(d.write_packet(d.BROADCAST_ID, _address("torque_enable"), b"\x00"))
         for joint in self.arm.joints:
             self._configure(joint)
+        # Before torque: the servos are never powered without it. This also clears the error a
+        # dead predecessor's watchdog left, under which every goal below would be refused.
+        self.arm_watchdog()
+        self._check_watchdog_kept()
         self.set_torque(True)
+        self._fed_at = time.monotonic()
         log.info("%s ready: %d joints on %s", self.arm.name, len(self.arm.joints), self.config.port)
 
     def _configure(self, joint: JointSpec) -> None:
@@ -126,6 +156,48 @@ class ArmDriver:
                                  else (HEAD_PROFILE, HEAD_ACCELERATION))
         write(joint.servo_id, _address("profile_velocity"), _i32(profile))
         write(joint.servo_id, _address("profile_acceleration"), _i32(acceleration))
+
+    # -- the bus watchdog -------------------------------------------------------------------
+
+    def disarm_watchdog(self) -> None:
+        """0 disarms the watchdog and clears its error, on every servo (broadcast)."""
+        self.bus.write_no_reply(d.write_packet(d.BROADCAST_ID, _address("bus_watchdog"), b"\x00"))
+
+    def arm_watchdog(self) -> None:
+        """Clear the watchdog (only 0 clears its error), then set its time; shadows follow."""
+        self.disarm_watchdog()
+        units = bytes([self.watchdog_units])
+        self.bus.sync_write(_address("bus_watchdog"), 1, {i: units for i in self._master_ids})
+
+    def _read_watchdogs(self) -> dict[int, int]:
+        raw = self.bus.sync_read(_address("bus_watchdog"), 1, self._master_ids)
+        self._fed_at = time.monotonic()
+        return {servo_id: _WATCHDOG_ITEM.decode(value) for servo_id, value in raw.items()}
+
+    def _check_watchdog_kept(self) -> None:
+        """A servo that does not keep the value has no watchdog: say so in every status."""
+        missing = [i for i, units in self._read_watchdogs().items() if units != self.watchdog_units]
+        if missing:
+            self.faults["watchdog_missing"] = (
+                f"servo(s) {missing} keep no bus watchdog (it needs firmware v38 or later): "
+                "if this driver dies they hold their last goal")
+            log.warning("%s", self.faults["watchdog_missing"])
+
+    def _recover_watchdog(self) -> None:
+        """Re-arm the servos whose watchdog ran out while this driver lived (it stalled): they
+        stopped where they were and refuse goals until then. A fresh command moves them."""
+        try:
+            expired = [i for i, units in self._read_watchdogs().items() if units == BUS_WATCHDOG_EXPIRED]
+        except d.DynamixelError:
+            return  # the cyclic read reports a bus that does not answer
+        if not expired:
+            return
+        self.arm_watchdog()
+        self.counters["bus_watchdog_expiries"] += 1
+        self.faults["watchdog_expired"] = (
+            f"servo(s) {expired}: no instruction for {1000 * self.watchdog_s:.0f} ms, the bus "
+            "watchdog stopped them where they were; re-armed, the next command moves them")
+        log.warning("%s", self.faults["watchdog_expired"])
 
     def set_torque(self, on: bool) -> None:
         value = bytes([1 if on else 0])
@@ -150,6 +222,8 @@ class ArmDriver:
         if timed:
             self.bus.sync_write(_address("profile_velocity"), 4, timed)
         self.bus.sync_write(_address("goal_position"), 4, {j.servo_id: _i32(t) for j, t in goals.items()})
+        self._fed_at = time.monotonic()
+        self.faults.pop("watchdog_expired", None)  # the arm moves again
 
     @property
     def malformed_commands(self) -> int:
@@ -166,6 +240,7 @@ class ArmDriver:
     # -- the loop ---------------------------------------------------------------------------
 
     def read_states(self) -> JointStates | None:
+        self._fed_at = time.monotonic()  # a read is an instruction too: it feeds the watchdog
         try:
             raw = self.bus.sync_read(STATE_ADDRESS, STATE_LENGTH, self._master_ids)
         except d.NoStatusPacketError as exc:
@@ -192,6 +267,7 @@ class ArmDriver:
         if now < self._next_health:
             return
         self._next_health = now + 1.0
+        self._recover_watchdog()  # also for what the driver cannot see: packets lost on the line
         for servo_id in list(self.bus.alerts):
             try:
                 error = self.bus.hardware_error(servo_id)
@@ -208,6 +284,8 @@ class ArmDriver:
         period = 1.0 / self.config.rate_hz
         next_tick = time.monotonic()
         while not stop.is_set():
+            if time.monotonic() - self._fed_at >= WATCHDOG_SUSPECT_FRACTION * self.watchdog_s:
+                self._recover_watchdog()  # before any command: it would be refused
             self._take_commands()
             states = self.read_states()
             now = time.monotonic()
@@ -235,8 +313,11 @@ class ArmDriver:
             faults=tuple(self.faults.values())[:64], detail=self.last_rejection[:512]))
 
     def shutdown(self) -> None:
-        """Sleep pose, then torque off; the servos must not drop the arm where it stands."""
+        """Sleep pose, then torque off; the servos must not drop the arm where it stands. The
+        watchdog is re-armed first (an expired one refuses the sleep pose) and guards the move to
+        it; with torque off it is disarmed, as other tools expect the servos."""
         try:
+            self.arm_watchdog()
             sleep = {j.servo_id: _i32(radians_to_ticks(j.sleep_rad)) for j in self.arm.joints}
             self.bus.sync_write(_address("goal_position"), 4, sleep)
             deadline = time.monotonic() + SLEEP_TIMEOUT_S
@@ -247,6 +328,7 @@ class ArmDriver:
                     break
                 time.sleep(0.05)
             self.set_torque(False)
+            self.disarm_watchdog()
         except (d.DynamixelError, SerialLinkError) as exc:
             log.warning("arm shutdown incomplete: %s", exc)
         self._publish_status(time.monotonic(), force=True)

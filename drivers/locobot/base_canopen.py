@@ -4,6 +4,10 @@ Same topics and the same `BaseSafety` as the Kobuki driver. The drives' heartbea
 the Kobuki's liveness rule: a silent drive, or one in FAULT, stops the base; the driver tries to
 bring it back every few seconds, and after that only a fresh command moves the base. This base
 has no bumpers or cliff sensors, so it publishes no sensors message.
+
+The drives keep their last target velocity when this process dies: `ease drive` then sends them
+a quick stop itself (`failsafe.stop_canopen_base`), and a restarted driver enables them again
+from target zero.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""LoCoBot arm variants: servo ids, models, joint limits and sleep poses.
+"""LoCoBot arm variants: servo ids, models, joint limits, sleep poses and bus watchdog time.
 
 locobot_wx250s is from the reference (Interbotix interbotix_ros_rovers). locobot_wx200 follows
 the Interbotix WidowX 200 (all XL430-W250, one shoulder shadow): UNVERIFIED on hardware here,
@@ -10,7 +10,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from firmware_bridge.protocols.dynamixel.control_table import Model
+from firmware_bridge.protocols.dynamixel.control_table import (
+    BUS_WATCHDOG_MAX_UNITS,
+    BUS_WATCHDOG_UNIT_S,
+    Model,
+)
 
 XM, XL, XL2 = Model.XM430_W350, Model.XL430_W250, Model.XL430_2_W250
 
@@ -38,6 +42,11 @@ class JointSpec:
 class ArmModel:
     name: str
     joints: tuple[JointSpec, ...]
+    #: The servos' Bus Watchdog (address 98): they stop by themselves this long after the last
+    #: instruction packet, so a dead driver leaves no arm moving. 30 of the default 100-Hz read
+    #: periods: a driver stalled by a busy host (2 cores running the twin and the agent) for a
+    #: few cycles must not stop the arm, and 0.3 s is within the base's 0.5-s watchdog.
+    bus_watchdog_ms: int = 300
 
     def joint(self, name: str) -> JointSpec:
         for joint in self.joints:
@@ -82,6 +91,19 @@ LOCOBOT_WX200 = ArmModel("locobot_wx200", (
 ))
 
 MODELS = {m.name: m for m in (LOCOBOT_WX250S, LOCOBOT_WX200)}
+
+#: The Bus Watchdog is never shorter than this many read periods: one late read must not stop
+#: the arm.
+WATCHDOG_MIN_PERIODS = 5
+
+
+def bus_watchdog_units(arm: ArmModel, rate_hz: float) -> int:
+    """The Bus Watchdog value (20-ms units) for `arm` read at `rate_hz`: its description's time,
+    at least WATCHDOG_MIN_PERIODS read periods, at most what the item holds (2.54 s: still 2.5
+    periods at the slowest rate a config allows, 1 Hz)."""
+    wanted_ms = max(arm.bus_watchdog_ms, math.ceil(WATCHDOG_MIN_PERIODS * 1000.0 / rate_hz))
+    unit_ms = round(BUS_WATCHDOG_UNIT_S * 1000)
+    return min(BUS_WATCHDOG_MAX_UNITS, -(-wanted_ms // unit_ms))
 
 
 class JointCommandError(ValueError):

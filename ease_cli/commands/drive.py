@@ -28,7 +28,8 @@ from firmware_bridge.bus.topics import Topic
 STOP_TIMEOUT_S = 15.0
 READY_TIMEOUT_S = 30.0
 #: How often the supervisor looks for a driver that exited: the base is stopped at its device
-#: this soon after its driver died (the driver's own 0.5-s watchdog died with it).
+#: this soon after its driver died (the driver's own 0.5-s watchdog died with it). The arm needs
+#: nothing from here: its servos' bus watchdog stops them (drivers/locobot/failsafe.py).
 POLL_S = 0.02
 #: A dead driver is restarted after this long, doubling each time up to the most.
 RESTART_FIRST_S, RESTART_MOST_S = 1.0, 30.0
@@ -102,8 +103,9 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
 def _supervise(drivers: list[children.Child], names: list[str], bus: BusOptions,
                args: argparse.Namespace, config: DriveConfig) -> None:
     """Status lines each second; a driver's exit is seen within POLL_S: its device is made safe
-    (the base stopped at the device, `drivers/locobot/failsafe.py`) and it is restarted with
-    back-off, unless its config cannot work (exit 2) or it is the emulated robot."""
+    (the base stopped at the device; for the arm, its servos' own watchdog:
+    `drivers/locobot/failsafe.py`) and it is restarted with back-off, unless its config cannot
+    work (exit 2) or it is the emulated robot."""
     deadline = time.monotonic() + args.duration if args.duration else None
     backoff = dict.fromkeys(names, RESTART_FIRST_S)
     restarts: dict[str, float] = {}  # driver name -> when to start it again
@@ -140,12 +142,12 @@ def _supervise(drivers: list[children.Child], names: list[str], bus: BusOptions,
 
 
 def _report_exit(driver: children.Child, config: DriveConfig, restart_in: float | None) -> None:
-    """Say that a driver stopped; for the base, first stop it at the device."""
+    """Say that a driver stopped; first make its device safe (the base stopped at the device)."""
     seen = time.monotonic()
-    done = ""
-    if driver.name == "base" and config.base is not None:
-        action = failsafe.stop_base(config.base)
-        done = f"; {action} {1000 * (time.monotonic() - seen):.0f} ms after its exit was seen"
+    action = failsafe.make_safe(driver.name, config)
+    done = f"; {action}" if action else ""
+    if action and driver.name == "base":  # the device the supervisor itself stops: how soon
+        done += f" {1000 * (time.monotonic() - seen):.0f} ms after its exit was seen"
     then = f"; restarting in {restart_in:g} s" if restart_in is not None else ""
     print(f"ease drive: {driver.name} stopped (exit {driver.process.returncode}): "
           f"{' / '.join(driver.errors[-2:])}{done}{then}", file=sys.stderr, flush=True)

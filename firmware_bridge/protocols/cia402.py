@@ -7,15 +7,22 @@ reads actual velocity and position, resets faults, and watches the drive's heart
 
 SDO per command costs one round trip (about a millisecond on a 1 Mbit/s bus), fine at the
 base's 50 Hz; mapping the command and feedback to PDOs is the next step where it is not.
+
+`send_quick_stop` is the stop from outside the driver (`ease drive`, when the base driver has
+died): the same SDO write of the controlword, as raw frames on a bus of its own, to every drive
+at once and with one bounded wait for their answers.
 """
 
 from __future__ import annotations
 
 import math
+import struct
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import can
 import canopen
 from canopen.objectdictionary import ObjectDictionary, ODVariable, datatypes
 from canopen.profiles.p402 import OperationMode, State402
@@ -26,6 +33,13 @@ TARGET_VELOCITY, VELOCITY_ACTUAL, POSITION_ACTUAL = 0x60FF, 0x606C, 0x6064
 ERROR_CODE, HEARTBEAT_TIME, DEVICE_TYPE = 0x603F, 0x1017, 0x1000
 PROFILE_VELOCITY = OperationMode.NAME2CODE["PROFILED VELOCITY"]  # 3
 FAULT_RESET = 0x0080
+#: Controlword "quick stop": enable voltage set, quick stop clear. From OPERATION ENABLED the
+#: drive brakes to standstill (QUICK STOP ACTIVE); a later enable resumes only from target zero.
+QUICK_STOP = State402.CW_QUICK_STOP
+# SDO (CiA 301): requests to 0x600 + node id, answers from 0x580 + node id. An expedited download
+# of 2 bytes starts 0x2B; the drive confirms with 0x60 or refuses with 0x80 and an abort code.
+SDO_REQUEST, SDO_ANSWER = 0x600, 0x580
+_DOWNLOAD_2_BYTES, _DOWNLOAD_CONFIRMED, _ABORT = 0x2B, 0x60, 0x80
 
 
 def _variable(name: str, index: int, data_type: int, access: str, default: int = 0) -> ODVariable:
@@ -189,3 +203,45 @@ class WheelDrive:
     def position(self) -> float:
         """Actual wheel position, rad."""
         return self._radians(int(self.node.sdo[POSITION_ACTUAL].raw))
+
+
+# -- the quick stop from outside the driver ----------------------------------------------------
+
+def controlword_request(node_id: int, controlword: int) -> can.Message:
+    """The SDO request that writes `controlword` to 0x6040:00 of drive `node_id`."""
+    data = struct.pack("<BHBH2x", _DOWNLOAD_2_BYTES, CONTROLWORD, 0, controlword)
+    return can.Message(arbitration_id=SDO_REQUEST + node_id, data=data, is_extended_id=False)
+
+
+def _controlword_answer(message: can.Message, node_ids: Sequence[int]) -> tuple[int, str] | None:
+    """(node id, "accepted" or why not) if `message` answers a controlword write, else None."""
+    node_id = message.arbitration_id - SDO_ANSWER
+    if node_id not in node_ids or len(message.data) < 8:
+        return None
+    command, index, subindex, abort_code = struct.unpack("<BHBI", bytes(message.data[:8]))
+    if (index, subindex) != (CONTROLWORD, 0):
+        return None
+    if command == _DOWNLOAD_CONFIRMED:
+        return node_id, "accepted"
+    if command == _ABORT:
+        return node_id, f"refused (SDO abort 0x{abort_code:08X})"
+    return None
+
+
+def send_quick_stop(bus: can.BusABC, node_ids: Sequence[int], answer_timeout_s: float) -> dict[int, str]:
+    """Quick stop to every drive in `node_ids`, all sent before any answer is awaited (a silent
+    drive must not delay the others' stop), then their answers within `answer_timeout_s`:
+    node id -> "accepted" or the refusal. A drive that did not answer is missing; the command
+    may still have reached it. Raises can.CanError if the bus cannot send."""
+    for node_id in node_ids:
+        bus.send(controlword_request(node_id, QUICK_STOP))
+    answers: dict[int, str] = {}
+    deadline = time.monotonic() + answer_timeout_s
+    while len(answers) < len(set(node_ids)) and (remaining := deadline - time.monotonic()) > 0:
+        message = bus.recv(timeout=remaining)
+        if message is None:
+            break
+        answer = _controlword_answer(message, node_ids)
+        if answer is not None:
+            answers.setdefault(*answer)
+    return answers

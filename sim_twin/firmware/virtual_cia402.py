@@ -1,9 +1,11 @@
 """Virtual CiA 402 wheel drives: `canopen` local nodes on a python-can virtual channel.
 
 Each drive runs the CiA 402 state machine on controlword writes, accepts profile velocity
-mode, ramps its actual velocity to the target while OPERATION ENABLED, integrates position,
-sends heartbeats when asked (0x1017), and can be made to fault (with an EMCY) or fall silent.
-`WheelMotion` is the seam a physics body replaces.
+mode, ramps its actual velocity to the target while OPERATION ENABLED and to zero in every other
+state (a quick stop's QUICK STOP ACTIVE included: it brakes on the same limit, as the dictionary
+has no quick stop deceleration, 0x6085, to set another), integrates position, sends heartbeats
+when asked (0x1017), and can be made to fault (with an EMCY) or fall silent. `WheelMotion` is
+the seam a physics body replaces.
 """
 
 from __future__ import annotations

@@ -15,6 +15,12 @@ real ones do, including their refusals.
   Hardware Error Status = overload, torque off).
 - Motion: in position mode a servo moves to its goal along the profile (velocity-based, or
   time-based with Drive Mode bit 2), linearly; `JointBody` is the seam a physics body replaces.
+- Bus Watchdog (98), as the e-manual describes it: with torque on and the item at 1..127, a
+  servo that hears no instruction packet for that many 20 ms stops where it is (no deceleration:
+  the e-manual applies the profiles as 0), the item reads -1, and goal writes get Data Range
+  Error until the item is written 0. A servo hears what is addressed to its id or to the master
+  it shadows, broadcasts, and sync and bulk instructions that list either; whether real firmware
+  also counts packets for other ids is not stated, and this is the stricter reading.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import enum
 import struct
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -30,10 +37,13 @@ from typing import Protocol
 from drivers.locobot.robots import LOCOBOT_WX250S, ArmModel
 from firmware_bridge.protocols.dynamixel import packets as p
 from firmware_bridge.protocols.dynamixel.control_table import (
+    BUS_WATCHDOG_EXPIRED,
+    BUS_WATCHDOG_UNIT_S,
     EEPROM_END,
     RPM_PER_VELOCITY_UNIT,
     TABLES,
     TICKS_PER_REVOLUTION,
+    WATCHDOG_LOCKED_GOALS,
     Access,
     Model,
     radians_to_ticks,
@@ -124,6 +134,10 @@ class VirtualServo:
         self.body: JointBody = body or KinematicJoint()
         self.fault: Fault | None = None
         self.registered: tuple[int, bytes] | None = None
+        #: When the servo last heard an instruction packet addressed to it (its Bus Watchdog's
+        #: reference), and when its watchdog last ran out (None: never).
+        self.heard_at = time.monotonic()
+        self.watchdog_expired_at: float | None = None
 
     def _fresh_memory(self) -> bytearray:
         memory = self.table.defaults()
@@ -163,6 +177,32 @@ class VirtualServo:
         self._set("present_velocity", round(velocity * 60.0 / TICKS_PER_REVOLUTION / RPM_PER_VELOCITY_UNIT))
         self._set("moving", 1 if velocity else 0)
 
+    # -- bus watchdog -----------------------------------------------------------------------
+
+    def hear(self, now: float) -> None:
+        """An instruction packet addressed to this servo arrived: its watchdog starts again."""
+        self.heard_at = now
+
+    def watchdog_deadline(self) -> float | None:
+        """When the watchdog runs out unless an instruction comes; None while it is not watching
+        (disarmed, already expired, or torque off: the e-manual watches with torque on only)."""
+        units = self.get("bus_watchdog")
+        if units <= 0 or not self.get("torque_enable"):
+            return None
+        return self.heard_at + units * BUS_WATCHDOG_UNIT_S
+
+    def expire_watchdog(self, now: float) -> bool:
+        """Stop the servo if its watchdog has run out by `now`; True if it did just now."""
+        deadline = self.watchdog_deadline()
+        if deadline is None or now < deadline:
+            return False
+        # Held where it was at the deadline itself, so how often this is checked does not move
+        # the stop; the goal stays as written, but no new goal is taken (check_write).
+        self.body.hold(deadline)
+        self._set("bus_watchdog", BUS_WATCHDOG_EXPIRED)
+        self.watchdog_expired_at = deadline
+        return True
+
     def _start_motion(self, goal: int, now: float) -> None:
         position, _ = self.body.sample(now)
         profile_velocity = self.get("profile_velocity")
@@ -187,8 +227,15 @@ class VirtualServo:
         if not items or items[0].address != address or sum(i.size for i in items) != len(data):
             return int(E.DATA_LENGTH)
         torque_on = self.get("torque_enable") == 1
+        watchdog_expired = self.get("bus_watchdog") == BUS_WATCHDOG_EXPIRED
         for item in items:
             value = item.decode(data[item.address - address :])
+            if watchdog_expired and item.name in WATCHDOG_LOCKED_GOALS:
+                return int(E.DATA_RANGE)  # the e-manual: goals are read-only until cleared
+            if watchdog_expired and item.name == "bus_watchdog" and value != 0:
+                # UNVERIFIED either way: the e-manual names only 0 as clearing the error, so only 0
+                # does here, and a driver that re-arms any other way fails in tests, not on a robot.
+                return int(E.DATA_RANGE)
             if item.access is Access.R:
                 return int(E.ACCESS)
             if item.eeprom and torque_on:
@@ -279,6 +326,11 @@ class VirtualDynamixelBus(EmulatedDevice):
         while not self._stop.is_set():
             data = self.pty.read(timeout=0.01)
             if not data:
+                # Watchdogs are checked only while the line is quiet (at least every 10 ms then):
+                # after a stall of this thread the packets it missed are still in the pty's
+                # buffer, and must not read as the host's silence.
+                with self._lock:
+                    self.expire_watchdogs(time.monotonic())
                 continue
             for packet in self._parser.feed(data):
                 if not packet.is_status:
@@ -288,6 +340,10 @@ class VirtualDynamixelBus(EmulatedDevice):
                         self.pty.write(reply)
 
     # -- dispatch ---------------------------------------------------------------------------
+
+    def expire_watchdogs(self, now: float) -> list[int]:
+        """Stop every servo whose Bus Watchdog has run out by `now`; their ids."""
+        return [servo.id for servo in self.servos if servo.expire_watchdog(now)]
 
     def _primary(self, servo_id: int) -> VirtualServo | None:
         return next((s for s in self.servos if s.id == servo_id), None)
@@ -316,6 +372,9 @@ class VirtualDynamixelBus(EmulatedDevice):
         except ValueError:
             name = f"0x{packet.instruction:02x}"
         self.counters.by_instruction[name] = self.counters.by_instruction.get(name, 0) + 1
+        for servo_id in _addressed_ids(packet):
+            for servo in self._targets(servo_id):
+                servo.hear(now)
         for servo in self.servos:
             servo.update(now)
         handler = getattr(self, f"_on_{name.lower()}", None)
@@ -414,16 +473,14 @@ class VirtualDynamixelBus(EmulatedDevice):
         return replies
 
     def _on_sync_write(self, packet: p.Packet, now: float) -> list[bytes]:
-        address, length = struct.unpack_from("<HH", packet.params)
-        body = packet.params[4:]
-        for offset in range(0, len(body) - length, length + 1):
-            self._write_each(body[offset], address, body[offset + 1 : offset + 1 + length], now)
+        (address,) = struct.unpack_from("<H", packet.params)
+        for servo_id, data in _sync_write_entries(packet.params):
+            self._write_each(servo_id, address, data, now)
         return []
 
     def _on_bulk_read(self, packet: p.Packet, now: float) -> list[bytes]:
         replies: list[bytes] = []
-        for offset in range(0, len(packet.params) - 4, 5):
-            servo_id, address, length = struct.unpack_from("<BHH", packet.params, offset)
+        for servo_id, address, length in _bulk_read_entries(packet.params):
             servo = self._primary(servo_id)
             if servo is not None:
                 error, data = servo.read(address, length)
@@ -441,9 +498,50 @@ class VirtualDynamixelBus(EmulatedDevice):
         return self._refuse_fast_read(packet.params[0])
 
     def _on_bulk_write(self, packet: p.Packet, now: float) -> list[bytes]:
-        offset, params = 0, packet.params
-        while offset + 5 <= len(params):
-            servo_id, address, length = struct.unpack_from("<BHH", params, offset)
-            self._write_each(servo_id, address, params[offset + 5 : offset + 5 + length], now)
-            offset += 5 + length
+        for servo_id, address, data in _bulk_write_entries(packet.params):
+            self._write_each(servo_id, address, data, now)
         return []
+
+
+# -- the parameters of sync and bulk instructions: shared by their handlers and by the watchdog's
+# -- question of whom a packet addresses ------------------------------------------------------
+
+def _sync_write_entries(params: bytes) -> Iterator[tuple[int, bytes]]:
+    """(id, data) per servo of a SYNC_WRITE."""
+    _, length = struct.unpack_from("<HH", params)
+    body = params[4:]
+    for offset in range(0, len(body) - length, length + 1):
+        yield body[offset], body[offset + 1 : offset + 1 + length]
+
+
+def _bulk_read_entries(params: bytes) -> Iterator[tuple[int, int, int]]:
+    """(id, address, length) per servo of a BULK_READ or FAST_BULK_READ."""
+    for offset in range(0, len(params) - 4, 5):
+        yield struct.unpack_from("<BHH", params, offset)
+
+
+def _bulk_write_entries(params: bytes) -> Iterator[tuple[int, int, bytes]]:
+    """(id, address, data) per servo of a BULK_WRITE."""
+    offset = 0
+    while offset + 5 <= len(params):
+        servo_id, address, length = struct.unpack_from("<BHH", params, offset)
+        yield servo_id, address, params[offset + 5 : offset + 5 + length]
+        offset += 5 + length
+
+
+def _addressed_ids(packet: p.Packet) -> list[int]:
+    """The ids an instruction packet is for: those a sync or bulk instruction lists, else its
+    own id (broadcast included, which `_targets` widens to every servo)."""
+    instruction, params = packet.instruction, packet.params
+    try:
+        if instruction in (p.Instruction.SYNC_READ, p.Instruction.FAST_SYNC_READ):
+            return list(params[4:])
+        if instruction == p.Instruction.SYNC_WRITE:
+            return [servo_id for servo_id, _ in _sync_write_entries(params)]
+        if instruction in (p.Instruction.BULK_READ, p.Instruction.FAST_BULK_READ):
+            return [servo_id for servo_id, _, _ in _bulk_read_entries(params)]
+        if instruction == p.Instruction.BULK_WRITE:
+            return [servo_id for servo_id, _, _ in _bulk_write_entries(params)]
+    except struct.error:  # too short to list anyone: the handler answers it as such
+        return []
+    return [packet.id]

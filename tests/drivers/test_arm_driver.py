@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import time
 from pathlib import Path
 
 import pytest
+from drive_configs import arm_config
 from waiting import wait_for
 
-from drivers.locobot.robots import LOCOBOT_WX250S
+from drivers.locobot.robots import LOCOBOT_WX250S, bus_watchdog_units
 from firmware_bridge.bus.messages import JointCommand, PanTiltCommand
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
@@ -16,12 +19,6 @@ from firmware_bridge.protocols.dynamixel.control_table import radians_to_ticks
 from sim_twin.firmware.virtual_dynamixel import LOCOBOT_WX250S_SERVOS, Fault, VirtualDynamixelBus
 
 pytestmark = pytest.mark.integration
-
-
-def arm_config(tmp_path: Path, port: str) -> Path:
-    config = tmp_path / "drive.toml"
-    config.write_text(f'[arm]\nport = "{port}"\nmodel = "locobot_wx250s"\n')
-    return config
 
 
 @pytest.fixture
@@ -82,6 +79,45 @@ def test_every_move_is_profiled_duration_zero_and_none_mean_the_default(arm, ser
         time.sleep(0.2)  # a tenth of the default profile: far from the goal yet
         assert abs(latest_positions(states)["waist"] - goal) > 0.3 * abs(goal - start), (goal, duration)
         assert wait_for(lambda g=goal: abs(latest_positions(states)["waist"] - g) < 0.02, 10)
+
+
+def test_the_servos_bus_watchdog_is_armed_and_the_cyclic_reads_keep_it_fed(arm, servos) -> None:
+    """Armed on every servo, shadows included (they follow their masters), and never running out
+    while the driver lives."""
+    time.sleep(1.0)
+    armed = bus_watchdog_units(LOCOBOT_WX250S, 100.0)
+    assert armed == 15  # 300 ms in the servo's 20-ms units
+    assert {s.id: s.get("bus_watchdog") for s in servos.servos} == {s.id: armed for s in servos.servos}
+    assert all(s.watchdog_expired_at is None for s in servos.servos)
+
+
+def test_a_stalled_driver_finds_its_servos_stopped_re_arms_them_and_moves_on_a_fresh_command(
+        arm, servos) -> None:
+    """A driver stopped for 0.3 s (SIGSTOP: a real stall) misses the watchdog: the servos stop
+    where they are and refuse goals. On waking it sees the gap, re-arms them, says so in its
+    status, and the next command moves the arm."""
+    node, _, driver = arm
+    waist = servos.servo(1)
+    commands = node.publisher(Topic.ARM_JOINT_COMMAND)
+    commands.publish(JointCommand(names=("waist",), positions=(2.0,), duration=6.0))
+    assert wait_for(lambda: waist.body.sample(time.monotonic())[1] != 0, 10)
+    os.kill(driver.process.pid, signal.SIGSTOP)
+    try:
+        assert wait_for(lambda: waist.get("bus_watchdog") == -1, 1.0)
+        time.sleep(0.2)
+    finally:
+        os.kill(driver.process.pid, signal.SIGCONT)
+    frozen = waist.body.sample(time.monotonic())[0]
+    assert frozen < radians_to_ticks(1.0)  # stopped early in its 6-s move, and it stays stopped
+    status = node.subscribe(Topic.ARM_STATUS, newest_only=True)
+    assert wait_for(lambda: (s := status.recv(timeout=2)) is not None
+                    and s.message.counters["bus_watchdog_expiries"] == 1
+                    and any("bus watchdog stopped them" in f for f in s.message.faults), 10)
+    assert waist.get("bus_watchdog") == bus_watchdog_units(LOCOBOT_WX250S, 100.0)
+    assert waist.body.sample(time.monotonic())[0] == frozen
+    commands.publish(JointCommand(names=("waist",), positions=(0.3,), duration=0.6))
+    assert wait_for(lambda: waist.body.sample(time.monotonic())[0] == radians_to_ticks(0.3), 10)
+    assert wait_for(lambda: (s := status.recv(timeout=2)) is not None and not s.message.faults, 5)
 
 
 def test_an_out_of_limit_command_moves_nothing_and_says_why(arm, servos) -> None:

@@ -15,8 +15,12 @@ from sim_twin.firmware.virtual_cia402 import VirtualDriveBus
 
 
 @pytest.fixture
-def drives():
-    channel = f"test-{uuid.uuid4().hex[:8]}"  # each test its own virtual channel
+def channel() -> str:
+    return f"test-{uuid.uuid4().hex[:8]}"  # each test its own virtual channel
+
+
+@pytest.fixture
+def drives(channel: str):
     with VirtualDriveBus(channel, node_ids=(1, 2)) as virtual:
         network = open_network(CanConfig(interface="virtual", channel=channel))
         left = c.WheelDrive(network, c.WheelDriveConfig(1))
@@ -75,6 +79,33 @@ def test_a_missing_heartbeat_is_noticed(drives) -> None:
     assert wait_for(lambda: not left.alive, timeout=2.0)
     with pytest.raises(c.HeartbeatLostError, match="no heartbeat from wheel drive 1"):
         left.check_alive()
+
+
+def test_a_quick_stop_brakes_both_drives_to_standstill_and_a_fresh_enable_resumes(drives, channel) -> None:
+    """The stop `ease drive` sends when the base driver has died: one SDO controlword write per
+    drive, all sent before any answer is awaited, on a bus of the sender's own."""
+    virtual, left, right = drives
+    for drive in (left, right):
+        drive.enable()
+        drive.set_velocity(8.0)  # about 0.28 m/s on the LoCoBot's 35-mm wheels
+    assert wait_for(lambda: left.velocity() > 7.9 and right.velocity() > 7.9)
+    bus = open_bus(CanConfig(interface="virtual", channel=channel))
+    try:
+        sent = time.monotonic()
+        answers = c.send_quick_stop(bus, (1, 2, 3), answer_timeout_s=0.2)  # no drive 3 on the bus
+        waited = time.monotonic() - sent
+    finally:
+        bus.shutdown()
+    assert answers == {1: "accepted", 2: "accepted"} and waited < 0.3  # a silent drive: bounded
+    assert left.state == right.state == "QUICK STOP ACTIVE"
+    motions = [virtual.drives[n].motion for n in (1, 2)]
+    assert wait_for(lambda: all(m.velocity == 0.0 for m in motions), 1.0)
+    time.sleep(0.1)  # the target of 8 rad/s is still set, and ignored
+    assert all(m.velocity == 0.0 for m in motions)
+    left.enable()  # target zero first: leaving the quick stop never resumes the old speed
+    assert left.state == "OPERATION ENABLED" and left.velocity() == 0.0
+    left.set_velocity(2.0)
+    assert wait_for(lambda: left.velocity() > 1.9)
 
 
 def test_non_finite_velocity_is_refused(drives) -> None:

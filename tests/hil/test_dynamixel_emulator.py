@@ -6,6 +6,7 @@ import struct
 import time
 
 import pytest
+from waiting import wait_for
 
 from firmware_bridge.links.serial import SerialConfig, SerialLink
 from firmware_bridge.protocols import dynamixel as d
@@ -156,3 +157,73 @@ def test_fast_sync_read_is_refused_like_old_firmware(locobot) -> None:
     virtual, bus = locobot
     with pytest.raises(d.InstructionError):
         bus.transact(d.fast_sync_read_packet(132, 4, [1]), [1], 4, "fast sync read")
+
+
+# -- the Bus Watchdog (98), as the e-manual describes it --------------------------------------
+
+WATCHDOG, TORQUE, PROFILE_VELOCITY, GOAL, PRESENT = 98, 64, 112, 116, 132
+
+
+def _position(bus: d.DynamixelBus, servo_id: int) -> int:
+    return struct.unpack("<i", bus.read(servo_id, PRESENT, 4))[0]
+
+
+def _start_slow_move(bus: d.DynamixelBus, servo_id: int, goal: int, watchdog_units: int) -> float:
+    """Torque on, the watchdog armed, a move of about a second under way; when it was sent."""
+    bus.write(servo_id, PROFILE_VELOCITY, _u32(100))  # about 1560 ticks/s
+    bus.write(servo_id, TORQUE, b"\x01")
+    bus.write(servo_id, WATCHDOG, bytes([watchdog_units]))
+    bus.write(servo_id, GOAL, _u32(goal))
+    return time.monotonic()
+
+
+def test_the_bus_watchdog_stops_a_silent_servo_where_it_is_and_locks_its_goals(locobot) -> None:
+    virtual, bus = locobot
+    last_sent = _start_slow_move(bus, 2, 2048 + 1200, watchdog_units=5)  # 100 ms; shadow 3 follows
+    time.sleep(0.4)  # silence on the bus
+    shoulder, shadow = virtual.servo(2), virtual.servo(3)
+    # It ran out 100 ms after the last instruction, not when someone next looked.
+    assert shoulder.watchdog_expired_at is not None
+    assert 0.1 - 0.005 <= shoulder.watchdog_expired_at - last_sent <= 0.1 + 0.05  # a busy host reads late
+    assert shadow.watchdog_expired_at == shoulder.watchdog_expired_at
+    frozen = _position(bus, 2)
+    assert 2048 + 100 < frozen < 2048 + 400  # about 0.1 s into a 0.8-s move, and no further
+    time.sleep(0.3)
+    assert _position(bus, 2) == frozen and shoulder.get("moving") == 0
+    assert struct.unpack("<b", bus.read(2, WATCHDOG, 1))[0] == -1
+    with pytest.raises(d.DataRangeError):
+        bus.write(2, GOAL, _u32(2048))  # goals are read-only until the error is cleared
+    with pytest.raises(d.DataRangeError):
+        bus.write(2, 104, _u32(10))  # Goal Velocity too
+    assert shoulder.get("goal_position") == 2048 + 1200 and _position(bus, 2) == frozen
+
+
+def test_only_zero_clears_the_watchdog_error_and_then_the_servo_obeys_again(locobot) -> None:
+    virtual, bus = locobot
+    _start_slow_move(bus, 1, 2048 + 600, watchdog_units=5)
+    assert wait_for(lambda: virtual.servo(1).get("bus_watchdog") == -1, 1.0)
+    with pytest.raises(d.DataRangeError):
+        bus.write(1, WATCHDOG, b"\x05")  # the e-manual names 0 only as what clears it
+    with pytest.raises(d.DataRangeError):
+        bus.write(1, WATCHDOG, b"\xff")  # and -1 is the servo's to set, never a host's
+    bus.write(1, WATCHDOG, b"\x00")
+    bus.write(1, GOAL, _u32(2048 - 300))  # taken again, and with the watchdog off, kept going
+    time.sleep(0.5)
+    assert _position(bus, 1) == 2048 - 300
+    bus.write(1, WATCHDOG, b"\x05")  # re-armed: it watches again
+    assert wait_for(lambda: virtual.servo(1).get("bus_watchdog") == -1, 1.0)
+
+
+def test_instructions_addressed_to_a_servo_feed_its_watchdog_and_only_those(locobot) -> None:
+    virtual, bus = locobot
+    for servo_id in (1, 2, 4, 6):
+        bus.write(servo_id, TORQUE, b"\x01")
+    bus.write_no_reply(d.write_packet(d.BROADCAST_ID, WATCHDOG, b"\x05"))  # all of them, 100 ms
+    bus.write(6, TORQUE, b"\x00")  # torque off: not watched
+    deadline = time.monotonic() + 0.6
+    while time.monotonic() < deadline:  # a driver's cyclic read of some of them, every 30 ms
+        bus.sync_read(PRESENT, 4, [1, 2])
+        time.sleep(0.03)
+    watchdogs = {i: virtual.servo(i).get("bus_watchdog") for i in (1, 2, 3, 4, 6)}
+    # 3 shadows 2, so what is addressed to 2 reaches it; 4 heard nothing; 6 has no torque.
+    assert watchdogs == {1: 5, 2: 5, 3: 5, 4: -1, 6: 5}

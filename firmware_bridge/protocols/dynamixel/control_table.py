@@ -17,6 +17,16 @@ CENTRE_TICKS = 2048
 RPM_PER_VELOCITY_UNIT = 0.229
 VOLTS_PER_UNIT = 0.1
 
+# Bus Watchdog (98), from the ROBOTIS e-manual (X-series control table, "Bus Watchdog"): with
+# torque on, a servo that receives no instruction packet for value x 20 ms stops, sets the item
+# to -1 and takes no new goal (a write gets Data Range Error) until the item is written 0; 1..127
+# arms it, 0 disarms it and clears the error. Available from firmware v38.
+BUS_WATCHDOG_UNIT_S = 0.020
+BUS_WATCHDOG_MAX_UNITS = 127
+BUS_WATCHDOG_EXPIRED = -1
+#: The goal items that are read-only while the watchdog's error stands.
+WATCHDOG_LOCKED_GOALS = frozenset({"goal_pwm", "goal_current", "goal_velocity", "goal_position"})
+
 
 class Access(enum.Enum):
     R = "r"
@@ -88,7 +98,8 @@ def _common(model: Model) -> list[Item]:
         Item("position_p_gain", 84, 2, RW, 800 if xm else 640, maximum=16383),
         Item("feedforward_2nd_gain", 88, 2, RW, 0, maximum=16383),
         Item("feedforward_1st_gain", 90, 2, RW, 0, maximum=16383),
-        Item("bus_watchdog", 98, 1, RW, 0, maximum=127),
+        # Signed: the servo sets -1 when the watchdog ran out; a host may write 0..127 only.
+        Item("bus_watchdog", 98, 1, RW, 0, signed=True, minimum=0, maximum=127),
         Item("goal_pwm", 100, 2, RW, 0, signed=True, minimum=-885, maximum=885),
         Item("goal_velocity", 104, 4, RW, 0, signed=True, minimum=-1023, maximum=1023),
         Item("profile_acceleration", 108, 4, RW, 0, maximum=32767),

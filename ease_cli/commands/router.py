@@ -1,7 +1,8 @@
 """`ease router`: the robot's Zenoh router, the one door to its bus on the robot profile: TLS with
 client certificates and/or user names and passwords, and access control built from the topic
 registry (default deny). Its settings come from a config file's [router] table (`ease certs`
-writes one)."""
+writes one). Each tls/ endpoint is served through the router's gate, which hands a connection to
+Zenoh only once it has sent a TLS ClientHello (firmware_bridge/bus/router.py)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from typing import Any
 from ease_cli.options import BusOptions, UsageError, load_config
 
 PATH_KEYS = ("ca", "certificate", "private_key", "users_file")
+BOOL_KEYS = ("gate", "handshake_limits")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -34,6 +36,8 @@ def router_config(table: dict[str, Any], base: Path, robot: str, listen: list[st
         raise UsageError(f"unknown key(s) in [router]: {', '.join(sorted(unknown))}; known: "
                          f"{', '.join(sorted(known))}")
     values = dict(table)
+    if wrong := [key for key in BOOL_KEYS if key in values and not isinstance(values[key], bool)]:
+        raise UsageError(f"[router] {', '.join(wrong)} must be true or false")
     for key in PATH_KEYS:
         if values.get(key) is not None:
             values[key] = base / Path(values[key]).expanduser()
@@ -54,8 +58,9 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     checks = (("client certificates", config.tls),
               ("user names and passwords", config.users_file is not None))
     ways = " and ".join(way for way, used in checks if used)
+    gated = "; tls/ connections pass the gate (a TLS ClientHello first)" if router.gates else ""
     print(f"ease router: ready, robot {config.robot}, listening on {', '.join(config.listen)}; identities "
-          f"by {ways}; access control on, default deny", flush=True)
+          f"by {ways}; access control on, default deny{gated}", flush=True)
     stop = threading.Event()
     if args.duration is not None:
         timer = threading.Timer(args.duration, stop.set)
@@ -67,4 +72,10 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         print("ease router: stopping", file=sys.stderr, flush=True)
     finally:
         router.close()
+        for gate in router.gates:
+            if gate.turned_away:
+                reasons = ", ".join(f"{count} {reason}" for reason, count in sorted(gate.counts.items()))
+                print(f"ease router: the gate of tls/{gate.address[0]}:{gate.address[1]} turned away "
+                      f"{gate.turned_away} connection(s) before Zenoh saw them ({reasons})", file=sys.stderr,
+                      flush=True)
     return 0

@@ -6,11 +6,14 @@ import argparse
 import logging
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from firmware_bridge.bus import options as bus
 from firmware_bridge.bus.options import BusOptions, BusOptionsError, add_bus_options
 from firmware_bridge.bus.topics import Topic
+
+if TYPE_CHECKING:
+    from sim_twin.scenarios import Scenario
 
 __all__ = ["BusOptions", "UsageError", "add_common_options", "bus_options", "load_config"]
 
@@ -31,6 +34,28 @@ def check_scenario(name: str) -> None:
 
     if name not in scenarios.SCENARIOS:
         raise UsageError(f"unknown scenario {name!r}; known: {', '.join(sorted(scenarios.SCENARIOS))}")
+
+
+def scenario_of(name: str, file: Path | None) -> str | Scenario:
+    """What `--scenario NAME` or `--scenario-file F` names (the file wins), or a UsageError that
+    names the bad key and the file."""
+    if file is None:
+        check_scenario(name)
+        return name
+    from sim_twin import scenarios
+
+    try:
+        return scenarios.load_scenario(file)
+    except scenarios.ScenarioFileError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def add_scenario_options(parser: argparse.ArgumentParser) -> None:
+    from sim_twin import scenarios
+
+    parser.add_argument("--scenario", default="room", help=f"one of {', '.join(sorted(scenarios.SCENARIOS))}")
+    parser.add_argument("--scenario-file", type=Path, metavar="F",
+                        help="a scenario of your own, as TOML (like sim_twin/scenario_files/*.toml)")
 
 
 def parse_actions(text: str) -> tuple[str, ...]:

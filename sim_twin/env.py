@@ -17,6 +17,7 @@ import numpy as np
 from ease_agent.control.primitives import PRIMITIVES, Primitive
 from ease_agent.evaluation.tracking import LOST_REWARD, LOST_STEPS, MAX_STEPS
 from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
+from sim_twin import scenarios
 from sim_twin.world import TwinWorld, WorldConfig
 
 FRAME_S = 1.0 / 30.0
@@ -25,10 +26,14 @@ FRAME_S = 1.0 / 30.0
 class EaseTrackEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
-    def __init__(self, scenario: str = "room", width: int = 224, height: int = 224,
+    def __init__(self, scenario: str | scenarios.Scenario = "room", width: int = 224, height: int = 224,
                  render_mode: str | None = "rgb_array", primitives: tuple[Primitive, ...] = PRIMITIVES,
                  max_steps: int = MAX_STEPS, **world_options: Any) -> None:
-        self.scenario, self.width, self.height = scenario, width, height
+        # The scenario's name (what traces and reports carry); a Scenario object (from a file)
+        # goes to the world as it is.
+        self.scenario_spec = scenario
+        self.scenario = scenarios.resolve(scenario).name
+        self.width, self.height = width, height
         self.primitives, self.max_steps = primitives, max_steps
         self.render_mode = render_mode
         self.world_options = world_options
@@ -52,7 +57,7 @@ class EaseTrackEnv(gym.Env):
         if self.world is not None:
             self.world.close()
         world_seed = int(self.np_random.integers(0, 2**31 - 1))
-        self.world = TwinWorld(WorldConfig(scenario=self.scenario, seed=world_seed, width=self.width,
+        self.world = TwinWorld(WorldConfig(scenario=self.scenario_spec, seed=world_seed, width=self.width,
                                            height=self.height, **self.world_options))
         self._steps = self._lost = 0
         self._frame = self.world.render()

@@ -10,8 +10,11 @@ from dataclasses import dataclass, field
 
 from sim_twin.bodies import BuiltBody, Link, Shape, build
 from sim_twin.bullet import BulletClient, p
+from sim_twin.scenarios import TargetMotion
 
 HIP_HEIGHT = 0.9
+Rgba = tuple[float, float, float, float]
+Clothes = tuple[Rgba, Rgba]  # shirt, trousers
 ACTIONS = ("walk", "turn_left", "turn_right", "stop", "wave", "crouch", "sit", "pick_up", "put_down")
 
 
@@ -135,8 +138,48 @@ def random_script(rng: random.Random, seconds: float, start: tuple[float, float,
     return Script(actions)
 
 
-def _person_links(shirt: tuple[float, float, float, float], trousers: tuple[float, float, float, float],
-                  skin: tuple[float, float, float, float]) -> list[Link]:
+#: What a person does when it pauses between walks.
+PAUSES = ("stop", "stop", "wave", "pick_up", "put_down", "crouch")
+
+
+def _inside(point: tuple[float, float], bounds: tuple[float, float, float, float]) -> bool:
+    return bounds[0] < point[0] < bounds[1] and bounds[2] < point[1] < bounds[3]
+
+
+def tracking_script(rng: random.Random, seconds: float, start: tuple[float, float, float],
+                    bounds: tuple[float, float, float, float], motion: TargetMotion) -> Script:
+    """A person who keeps moving for `seconds`: walks of a few seconds, each after a turn, with
+    brief pauses between some of them, kept within `bounds`. The walks carry it across the view,
+    towards and away from where the robot follows, and the turns change its heading under the
+    robot's eyes. The script is fixed in the world frame, so every policy meets the same person."""
+    x, y, yaw = start
+    actions: list[Action] = []
+    total = 0.0
+    while total < seconds:
+        if actions and actions[-1].name == "walk" and rng.random() < motion.pause_share:
+            actions.append(Action(rng.choice(PAUSES), rng.uniform(*motion.pause_seconds)))
+            total += actions[-1].duration
+            continue
+        speed, duration = rng.uniform(*motion.walk_speed), rng.uniform(*motion.walk_seconds)
+        heading = yaw + rng.choice((-1, 1)) * math.radians(rng.uniform(*motion.turn_deg))
+        end = (x + speed * duration * math.cos(heading), y + speed * duration * math.sin(heading))
+        if not _inside(end, bounds):  # head for a point inside instead, and stop short of the wall
+            goal = (rng.uniform(bounds[0] + 1, bounds[1] - 1), rng.uniform(bounds[2] + 1, bounds[3] - 1))
+            heading = math.atan2(goal[1] - y, goal[0] - x)
+            duration = min(duration, math.hypot(goal[0] - x, goal[1] - y) / speed)
+        turn = math.atan2(math.sin(heading - yaw), math.cos(heading - yaw))
+        rate = rng.uniform(*motion.turn_rate)
+        if abs(turn) > 1e-3:
+            actions.append(Action("turn_left" if turn > 0 else "turn_right", abs(turn) / rate, rate))
+            total += actions[-1].duration
+        actions.append(Action("walk", duration, speed))
+        total += duration
+        x, y, yaw = (x + speed * duration * math.cos(heading), y + speed * duration * math.sin(heading),
+                     heading)
+    return Script(actions)
+
+
+def _person_links(shirt: Rgba, trousers: Rgba, skin: Rgba) -> list[Link]:
     leg = Shape("capsule", (0.06, 0.38), trousers, (0, 0, -0.22))
     arm = Shape("capsule", (0.045, 0.5), shirt, (0, 0, -0.3))
     shin = Shape("capsule", (0.05, 0.38), trousers, (0, 0, -0.22))
@@ -160,14 +203,16 @@ class Person:
     JOINTS = ("torso", "left_shoulder", "right_shoulder", "left_hip", "right_hip", "left_knee", "right_knee")
 
     def __init__(self, client: BulletClient, script: Script, start: tuple[float, float, float],
-                 rng: random.Random) -> None:
+                 rng: random.Random, clothes: Clothes | None = None) -> None:
         self.client = client
         self.script = script
         self.x, self.y, self.yaw = start
         shirt = (rng.uniform(0.1, 0.9), rng.uniform(0.1, 0.9), rng.uniform(0.1, 0.9), 1.0)
         trousers = (rng.uniform(0.05, 0.4), rng.uniform(0.05, 0.4), rng.uniform(0.1, 0.5), 1.0)
         skin = (rng.uniform(0.45, 0.95), rng.uniform(0.3, 0.75), rng.uniform(0.2, 0.6), 1.0)
-        links = _person_links(shirt, trousers, skin)
+        #: What it wears; another person given these is dressed the same.
+        self.clothes: Clothes = clothes or (shirt, trousers)
+        links = _person_links(*self.clothes, skin)
         self.body: BuiltBody = build(client, links, (self.x, self.y, HIP_HEIGHT))
         self.id = self.body.id
         self._time = 0.0

@@ -17,7 +17,7 @@ from ease_agent.evaluation.tracking import EXPECTED_DISTANCE_M, tracking_reward
 from sim_twin import scenarios
 from sim_twin.bodies import Link, Shape, build
 from sim_twin.bullet import BulletClient, p, quiet_c_output
-from sim_twin.people import ActionSpan, Person, random_script
+from sim_twin.people import ActionSpan, Clothes, Person, random_script, tracking_script
 from sim_twin.robot_model import BODY_RADIUS, D435_HFOV_DEG, LoCoBotModel
 
 PHYSICS_HZ = 240
@@ -28,7 +28,7 @@ NEAR, FAR = 0.05, 30.0
 
 @dataclass(frozen=True)
 class WorldConfig:
-    scenario: str = "room"
+    scenario: str | scenarios.Scenario = "room"  # a registered name, or one loaded from a file
     seed: int = 0
     width: int = 224
     height: int = 224
@@ -69,7 +69,7 @@ class Truth:
 class TwinWorld:
     def __init__(self, config: WorldConfig | None = None) -> None:
         self.config = config or WorldConfig()
-        base = scenarios.get(self.config.scenario)
+        base = scenarios.resolve(self.config.scenario)
         self.scenario = base.with_overrides(clutter_scale=self.config.clutter_scale,
                                             distractors=self.config.distractors,
                                             random_textures=self.config.random_textures)
@@ -86,23 +86,17 @@ class TwinWorld:
         self._build_room()
         self.robot = LoCoBotModel(self.client, (0.0, 0.0), 0.0)
         self._occupied.append((0.0, 0.0, 0.6))
-        if self.config.target_bearing is None:
-            target_xy = (EXPECTED_DISTANCE_M, self.rng.uniform(-0.3, 0.3))
-        else:
-            bearing = self.config.target_bearing
-            if isinstance(bearing, tuple):
-                bearing = self.rng.uniform(*bearing)
-            target_xy = (EXPECTED_DISTANCE_M * math.cos(bearing), EXPECTED_DISTANCE_M * math.sin(bearing))
-        heading = self.rng.uniform(-math.pi, math.pi)
-        if isinstance(self.config.target_heading, tuple):
-            heading = float(self.rng.choice(self.config.target_heading))
-        elif self.config.target_heading is not None:
-            heading = self.config.target_heading
-        self.target = self._add_person(start=(*target_xy, heading), kinds=self.config.target_actions)
-        self._occupied.append((EXPECTED_DISTANCE_M, 0.0, 1.2))
-        self.distractors = [self._add_person(start=self._free_spot(0.5) + (self.rng.uniform(-3.2, 3.2),),
-                                             walk_only=True)
-                            for _ in range(self.scenario.distractors)]
+        # The target's own generator, seeded by the scenario's name and the seed alone: its script
+        # does not change with the clutter or the distractors, and each scenario has its own.
+        self.people_rng = random.Random(f"{self.scenario.name}/{self.config.seed}/target")
+        self.target = self._add_target(self.people_rng)
+        self._occupied.append((self.target.x, self.target.y, 1.2))
+        # The first `similar_distractors` wear the target's clothes: a colour tracker's trap.
+        similar = self.scenario.similar_distractors
+        self.distractors = [
+            self._add_person(start=(*self._free_spot(0.5), self.rng.uniform(-3.2, 3.2)), walk_only=True,
+                             clothes=self.target.clothes if k < similar else None)
+            for k in range(self.scenario.distractors)]
         self._build_clutter()
         self._light = self._draw_light()
         self._floor_ids = {self.floor}
@@ -158,14 +152,39 @@ class TwinWorld:
                 return x, y
         raise RuntimeError(f"no free spot of radius {radius} m left in scenario {self.scenario.name!r}")
 
+    def _add_target(self, rng: random.Random) -> Person:
+        """The watched person: by default on the scenario's tracking script, starting within its
+        start bearing and distance; the world's options pin the start or the repertoire (tests,
+        training curricula)."""
+        motion = self.scenario.target
+        bearing = self.config.target_bearing
+        if bearing is None:
+            bearing = math.radians(rng.uniform(-motion.start_bearing_deg, motion.start_bearing_deg))
+            distance = rng.uniform(*motion.start_distance)
+        else:
+            bearing, distance = (rng.uniform(*bearing) if isinstance(bearing, tuple) else bearing), \
+                EXPECTED_DISTANCE_M
+        heading = rng.uniform(-math.pi, math.pi)
+        if isinstance(self.config.target_heading, tuple):
+            heading = float(rng.choice(self.config.target_heading))
+        elif self.config.target_heading is not None:
+            heading = self.config.target_heading
+        start = (distance * math.cos(bearing), distance * math.sin(bearing), heading)
+        if self.config.target_actions is not None:
+            script = random_script(rng, self.scenario.episode_seconds, start, self.bounds,
+                                   kinds=self.config.target_actions)
+        else:
+            script = tracking_script(rng, self.scenario.episode_seconds, start, self.bounds, motion)
+        return Person(self.client, script, start, rng)
+
     def _add_person(self, start: tuple[float, float, float], walk_only: bool = False,
-                    kinds: tuple[str, ...] | None = None) -> Person:
+                    kinds: tuple[str, ...] | None = None, clothes: Clothes | None = None) -> Person:
         if kinds is None:
             kinds = ("walk", "walk", "turn_left", "turn_right") if walk_only else (
                 "walk", "walk", "turn_left", "turn_right", "stop", "wave", "crouch", "sit", "pick_up",
                 "put_down")
         script = random_script(self.rng, self.scenario.episode_seconds, start, self.bounds, kinds=kinds)
-        return Person(self.client, script, start, self.rng)
+        return Person(self.client, script, start, self.rng, clothes)
 
     def _build_clutter(self) -> None:
         sx, sy = self.scenario.room

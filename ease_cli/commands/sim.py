@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ease_cli import children
-from ease_cli.options import BusOptions, UsageError, check_scenario
+from ease_cli.options import BusOptions, UsageError, add_scenario_options, scenario_of
 
 if TYPE_CHECKING:
     from ease_agent.evaluation.session import SessionObserver
@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ease_agent.models import DEFAULT_CHECKPOINT
 
     parser.add_argument("--duration", type=float, default=60.0, help="seconds the agent runs (60)")
-    parser.add_argument("--scenario", default="room", help="room, city, urban or office")
+    add_scenario_options(parser)
     parser.add_argument("--seed", type=int, default=0, help="the same seed, the same person and room")
     parser.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT, help="agent checkpoint")
     parser.add_argument("--out", type=Path, help="folder for the session's files (default runs/sim-TIME)")
@@ -52,7 +52,7 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     from ease_agent.evaluation.session import SessionObserver
     from firmware_bridge.bus.node import Node
 
-    check_scenario(args.scenario)
+    scenario = scenario_of(args.scenario, args.scenario_file)
     if bus.profile == "robot":
         raise UsageError("ease sim starts the twin, the agent and the recorder together on this machine: use "
                          "the local profile (on a robot each node joins with its own identity; "
@@ -78,7 +78,9 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
                 recorder = children.spawn("recorder", record_command)
                 started.append(recorder)
                 recorder.wait_ready(START_TIMEOUT_S, "the recorder")
-            twin_command = _python("twin", "--scenario", args.scenario, "--seed", str(args.seed), *bus_args)
+            chosen = ["--scenario-file", str(args.scenario_file)] if args.scenario_file else [
+                "--scenario", args.scenario]
+            twin_command = _python("twin", *chosen, "--seed", str(args.seed), *bus_args)
             twin = children.spawn("twin", twin_command, ready_prefix="ease twin:")
             started.append(twin)
             twin.wait_ready(START_TIMEOUT_S, "the twin")
@@ -94,8 +96,8 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
             started.append(agent)
             agent.wait_ready(START_TIMEOUT_S, "the agent")
             observer.start()  # score from the moment the agent is up
-            say(f"ease sim: twin and agent running in {args.scenario} (seed {args.seed}) "
-                f"for {args.duration:g} s")
+            name = getattr(scenario, "name", scenario)
+            say(f"ease sim: twin and agent running in {name} (seed {args.seed}) for {args.duration:g} s")
             began = time.monotonic()
             ended = _watch(started, agent, observer, began + args.duration + STOP_TIMEOUT_S)
             watched_until = time.monotonic()

@@ -8,9 +8,8 @@ import re
 import threading
 from pathlib import Path
 
-from ease_cli.options import BusOptions, UsageError, check_scenario, parse_actions
+from ease_cli.options import BusOptions, UsageError, add_scenario_options, parse_actions, scenario_of
 from firmware_bridge.bus.node import Node
-from sim_twin import scenarios
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -25,7 +24,7 @@ def _radians(degrees: str) -> float:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scenario", default="room", help=f"one of {', '.join(sorted(scenarios.SCENARIOS))}")
+    add_scenario_options(parser)
     parser.add_argument("--seed", type=int, default=0, help="the same seed repeats the same episode")
     parser.add_argument("--size", type=_size, default=(224, 224), help="camera WIDTHxHEIGHT (224x224)")
     parser.add_argument("--fps", type=float, default=30.0)
@@ -55,9 +54,9 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
 
     if args.devices and args.lockstep:
         raise UsageError("--lockstep cannot go with --devices: the drivers run in real time")
-    check_scenario(args.scenario)
+    scenario = scenario_of(args.scenario, args.scenario_file)
     width, height = args.size
-    world = WorldConfig(scenario=args.scenario, seed=args.seed, width=width, height=height,
+    world = WorldConfig(scenario=scenario, seed=args.seed, width=width, height=height,
                         clutter_scale=args.clutter_scale, distractors=args.distractors,
                         target_bearing=args.target_bearing, target_heading=args.target_heading,
                         target_actions=args.target_actions)
@@ -71,7 +70,8 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         mode = "lock-step" if args.lockstep else "real time"
         if args.devices:
             mode += f", devices on {args.kobuki_link} and {args.dynamixel_link}"
-        print(f"ease twin: {args.scenario} (seed {args.seed}) at {width}x{height}, {mode}; Ctrl-C stops",
+        name = scenario if isinstance(scenario, str) else f"{scenario.name} ({args.scenario_file})"
+        print(f"ease twin: {name} (seed {args.seed}) at {width}x{height}, {mode}; Ctrl-C stops",
               flush=True)
         try:
             twin.run(stop, args.duration)

@@ -162,3 +162,18 @@ def test_the_sim_summary_reads_as_text() -> None:
     ended = "the agent died (killed by SIGKILL) 12.0 s into the session"
     partial = _format({**summary, "ended_early": ended})
     assert partial.startswith(f"partial    {ended}") and "91 processed" in partial
+
+
+def test_twin_and_sim_take_a_scenario_file_and_name_its_bad_key(tmp_path: Path) -> None:
+    good = tmp_path / "corridor.toml"
+    good.write_text('name = "corridor"\ndescription = "a long corridor"\nroom = [14.0, 4.0]\n'
+                    '[clutter]\nbox = 2\n')
+    ran = ease("twin", "--scenario-file", str(good), "--duration", "0.5", "--size", "64x64", timeout=120)
+    assert ran.returncode == 0, ran.stderr
+    assert f"ease twin: corridor ({good})" in ran.stdout
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\ndescription = "x"\n[clutter]\nbox = -3\n')
+    for command in ("twin", "sim"):
+        refused = ease(command, "--scenario-file", str(bad), "--duration", "1")
+        assert refused.returncode == 2 and "Traceback" not in refused.stderr
+        assert f"{bad} [clutter] box = -3: must be an integer within 0..50" in refused.stderr, refused.stderr

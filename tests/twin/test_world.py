@@ -105,16 +105,18 @@ def test_the_person_is_in_the_image_where_the_truth_says() -> None:
     x0, y0, x1, y1 = (int(v) for v in truth.box)
     inside = changed[y0:y1 + 1, x0:x1 + 1].sum()
     assert changed.sum() > 200 and inside / changed.sum() > 0.95
-    assert abs(truth.bearing) < math.radians(10) and truth.distance == pytest.approx(2.5, abs=0.3)
+    motion = scenarios.get("room").target  # the start the scenario draws from
+    assert abs(truth.bearing) <= math.radians(motion.start_bearing_deg + 2)
+    assert motion.start_distance[0] - 0.15 <= truth.distance <= motion.start_distance[1] + 0.15
 
 
 def test_tracking_reward_is_advat(world: TwinWorld) -> None:
     truth = world.truth()
     expected = max(1 - abs(truth.bearing) / math.radians(45) - abs(truth.distance - 2.5) / 2.5, -1)
-    assert truth.tracking_reward == pytest.approx(expected) and truth.tracking_reward > 0.8
+    assert truth.tracking_reward == pytest.approx(expected) and truth.in_view
 
 
-@pytest.mark.parametrize("name", ["room", "city", "urban", "office"])
+@pytest.mark.parametrize("name", scenarios.BUILT_IN)
 def test_every_scenario_builds_with_its_clutter_and_people(name: str) -> None:
     twin = TwinWorld(WorldConfig(scenario=name, seed=1))
     assert len(twin.distractors) == scenarios.get(name).distractors
@@ -214,3 +216,36 @@ def test_the_labelled_render_masks_the_people_and_only_them() -> None:
     twin.client.resetBasePositionAndOrientation(twin.target.id, (0, 0, -10), (0, 0, 0, 1))
     assert not twin.render_labelled()[1].any()  # the room alone: nobody
     twin.close()
+
+
+def _script(world: TwinWorld) -> list[tuple[str, float]]:
+    script = [(span.action.name, round(span.action.duration, 9)) for span in world.target.script.spans]
+    world.close()
+    return script
+
+
+def test_the_targets_script_is_its_own_whatever_the_clutter_and_each_scenario_has_its_own() -> None:
+    """The person used to be drawn from the clutter's generator, so all four scenarios replayed
+    the same three scripts, and a different clutter level changed the person."""
+    plain = _script(TwinWorld(WorldConfig(scenario="urban", seed=3)))
+    bare = TwinWorld(WorldConfig(scenario="urban", seed=3, clutter_scale=0.0, distractors=0))
+    assert _script(bare) == plain
+    assert _script(TwinWorld(WorldConfig(scenario="urban", seed=4))) != plain
+    scripts = {name: _script(TwinWorld(WorldConfig(scenario=name, seed=3)))
+               for name in ("room", "city", "office")}
+    assert len({str(s) for s in [*scripts.values(), plain]}) == 4
+
+
+def test_the_target_starts_anywhere_within_the_start_bearing_and_keeps_moving() -> None:
+    motion = scenarios.get("room").target
+    bearings, moving = [], []
+    for seed in range(12):
+        world = TwinWorld(WorldConfig(scenario="room", seed=seed, width=64, height=64))
+        bearings.append(math.degrees(world.truth().bearing))
+        spans = world.target.script.spans
+        moves = sum(s.action.duration for s in spans if s.action.name in ("walk", "turn_left", "turn_right"))
+        moving.append(moves / world.target.script.duration)
+        world.close()
+    assert all(abs(b) <= motion.start_bearing_deg + 2 for b in bearings)
+    assert max(bearings) > 10 and min(bearings) < -10  # both sides, not straight ahead
+    assert min(moving) > 0.75 and np.mean(moving) > 0.85  # it walks or turns most of the time

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 from drive_configs import emulated_config
-from peers import Peer
+from peers import Peer, start_router_process
 from waiting import publish_for, wait_for
 
 from ease_cli.options import bus_options, load_config
@@ -55,16 +55,23 @@ def start_router(robot_files: tuple[Path, int]) -> Iterator[Callable[[], Peer]]:
     started: list[Peer] = []
 
     def start() -> Peer:
-        command = [sys.executable, "-m", "ease_cli.main", "router", "--config", str(folder / "router.toml")]
-        router = Peer(command, {**os.environ, "PYTHONUNBUFFERED": "1"})
+        router = start_router_process(folder / "router.toml")
         started.append(router)
-        assert router.wait_lines(lambda lines: any(line.startswith("ease router: ready") for line in lines),
-                                 30), router.stderr_text()
         return router
 
     yield start
     for router in started:
         router.stop()
+
+
+def put_around_its_node(node: Node, topic: Topic, payload: bytes, times: int) -> None:
+    """Put `payload` on `topic` with Zenoh itself, past the node's own access check (as a
+    hostile client would): only the router's access control can stop it."""
+    raw = node.session.declare_publisher(spec(topic).key("locobot"))
+    time.sleep(1.0)  # the router must know the publisher before its puts count
+    for _ in range(times):
+        raw.put(payload)
+        time.sleep(0.02)
 
 
 def peer(folder: Path, mode: str, identity: str, *args: str) -> Peer:
@@ -129,11 +136,7 @@ def test_only_the_operator_releases_the_emergency_stop(robot_files: tuple[Path, 
             with pytest.raises(security.AccessDenied, match="only for operator"):
                 agent.publisher(Topic.SAFETY_ESTOP_RELEASE)
             # Around its node, posing as the operator in the payload: the router drops it.
-            raw = agent.session.declare_publisher(spec(Topic.SAFETY_ESTOP_RELEASE).key("locobot"))
-            time.sleep(1.0)
-            for _ in range(10):
-                raw.put(release)
-                time.sleep(0.02)
+            put_around_its_node(agent, Topic.SAFETY_ESTOP_RELEASE, release, 10)
             assert heard.recv(1.5) is None
         with Node("operator", profile=profile_of(folder)("operator")) as operator:
             publisher = operator.publisher(Topic.SAFETY_ESTOP_RELEASE)
@@ -166,12 +169,8 @@ def test_only_the_agent_drives_and_a_viewer_only_listens(robot_files: tuple[Path
         # still receives everything it subscribes to.
         with Node("viewer", profile=profile_of(folder)("viewer")) as viewer:
             listening = viewer.subscribe(Topic.BASE_CMD_VEL)
-            raw = viewer.session.declare_publisher(spec(Topic.BASE_CMD_VEL).key("locobot"))
-            time.sleep(1.0)
             command = VelocityCommand(linear_x=0.3, angular_z=0.0, source="intruder").encode()
-            for _ in range(20):
-                raw.put(command)
-                time.sleep(0.02)
+            put_around_its_node(viewer, Topic.BASE_CMD_VEL, command, 20)
             time.sleep(1.0)
             assert len(driver.lines) - 1 == from_agent  # nothing of the viewer's reached the driver
             assert driver.process.poll() is None  # (and the driver is still there to receive)
@@ -185,11 +184,7 @@ def test_only_the_agent_drives_and_a_viewer_only_listens(robot_files: tuple[Path
         with Node("base_driver", profile=profile_of(folder)("drivers")) as drivers:
             with pytest.raises(security.AccessDenied, match="only for agent"):
                 drivers.publisher(Topic.BASE_CMD_VEL)
-            raw = drivers.session.declare_publisher(spec(Topic.BASE_CMD_VEL).key("locobot"))
-            time.sleep(1.0)
-            for _ in range(20):
-                raw.put(command)
-                time.sleep(0.02)
+            put_around_its_node(drivers, Topic.BASE_CMD_VEL, command, 20)
             time.sleep(1.0)
             assert len(driver.lines) - 1 == from_agent + 1
     finally:

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import socket
 import subprocess
 import sys
@@ -19,7 +18,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
-from peers import Peer
+from peers import Peer, start_router_process
 
 from ease_cli.options import bus_options, load_config
 from firmware_bridge.bus import router as router_module
@@ -54,11 +53,7 @@ def start_router(certs: Path) -> Iterator[Callable[[str], int]]:
         text = (certs / "router.toml").read_text().replace("tls/127.0.0.1:7448", f"tls/127.0.0.1:{port}")
         config = certs / f"router-{port}.toml"
         config.write_text(text + extra)
-        router = Peer([sys.executable, "-m", "ease_cli.main", "router", "--config", str(config)],
-                      {**os.environ, "PYTHONUNBUFFERED": "1"})
-        started.append(router)
-        assert router.wait_lines(lambda lines: any(line.startswith("ease router: ready") for line in lines),
-                                 30), router.stderr_text()
+        started.append(start_router_process(config))
         return port
 
     yield start

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
+import sys
 import threading
 from collections.abc import Callable
+from pathlib import Path
 
 
 class Peer:
@@ -66,3 +69,12 @@ class Peer:
                 self.process.kill()
                 self.process.wait(10)
         return self.process.returncode
+
+
+def start_router_process(config: Path) -> Peer:
+    """`ease router --config CONFIG` as a process, once it says it is ready."""
+    router = Peer([sys.executable, "-m", "ease_cli.main", "router", "--config", str(config)],
+                  {**os.environ, "PYTHONUNBUFFERED": "1"})
+    assert router.wait_lines(lambda lines: any(line.startswith("ease router: ready") for line in lines),
+                             30), router.stderr_text()
+    return router

@@ -5,7 +5,11 @@
 - `TrackerPid`: OpenCV's MIL tracker (the paper's "MIL+PID" row), initialised on the person's
   true box in the first frame, then a PID on the tracked box's centre (bearing) and height
   (distance: a box twice as tall is half as far as it was at the start).
+- `HogPid` (`detector_pid.py`): OpenCV's HOG people detector on every frame and the same PID; no
+  ground truth at all, not even the first box.
 - `RandomPolicy`: a uniformly random primitive each step (the lower bound).
+- `StopPolicy`: never moves (the floor a tracker must clear: a person who wanders about in front
+  of a still camera stays in view for a while).
 
 All choose among the same seven primitives as the learned policies: the PID's (v, w) is turned
 into the nearest primitive, with each axis normalised by the largest primitive speed on it.
@@ -20,9 +24,11 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ease_agent.control.primitives import PRIMITIVES, Primitive
+from ease_agent.control.primitives import INDEX, PRIMITIVES, Primitive
 from ease_agent.evaluation.tracking import EXPECTED_DISTANCE_M
 from sim_twin.robot_model import D435_HFOV_DEG
+
+STOP = INDEX["stop"]
 
 
 @dataclass(frozen=True)
@@ -37,6 +43,8 @@ class PidConfig:
     turn: PidGains = field(default_factory=lambda: PidGains(kp=2.0, kd=0.2))  # rad/s per rad of bearing
     advance: PidGains = field(default_factory=lambda: PidGains(kp=0.6))  # m/s per m beyond d*
     dt: float = 1.0 / 30.0
+    #: Advance only with the target within this of the optical axis; turn in place otherwise.
+    advance_within_deg: float = 20.0
 
 
 class Pid:
@@ -62,7 +70,18 @@ def nearest_primitive(linear: float, angular: float, primitives: tuple[Primitive
     return int(np.argmin(distances))
 
 
-class _Steering:
+def focal_px(width: int) -> float:
+    """The camera's focal length in pixels for an image `width` pixels wide: the twin renders the
+    D435's horizontal field of view across the width, with square pixels."""
+    return width / 2 / math.tan(math.radians(D435_HFOV_DEG) / 2)
+
+
+def bearing_of(x: float, width: int) -> float:
+    """The bearing (rad, left positive) of image column `x` through a pinhole camera."""
+    return math.atan2(width / 2 - x, focal_px(width))
+
+
+class Steering:
     """A PID pair from (bearing, distance) to a primitive."""
 
     def __init__(self, config: PidConfig | None = None) -> None:
@@ -74,22 +93,35 @@ class _Steering:
         self._turn.reset()
         self._advance.reset()
 
-    def steer(self, bearing: float, distance: float) -> int:
-        return nearest_primitive(self._advance(distance - EXPECTED_DISTANCE_M), self._turn(bearing))
+    def steer(self, bearing: float, distance: float, bumper: bool = False) -> int:
+        """Turn first: no advance while the target is more than `advance_within_deg` off the axis
+        (driving an arc towards a person far to the side drove the robot into furniture, where
+        it stuck and lost them); with the bumper pressed, back away instead."""
+        advance = self._advance(distance - EXPECTED_DISTANCE_M)
+        turn = self._turn(bearing)
+        if abs(bearing) > math.radians(self.config.advance_within_deg):
+            advance = 0.0
+        if bumper:
+            advance = min(advance, -1.0)
+        return nearest_primitive(advance, turn)
 
 
-class OraclePid(_Steering):
+class OraclePid(Steering):
     name = "oracle_pid"
 
     def begin(self, frame: np.ndarray, info: dict[str, Any]) -> None:
         self.reset()
 
     def act(self, frame: np.ndarray, info: dict[str, Any]) -> int:
-        return self.steer(float(info["bearing"]), float(info["distance"]))
+        return self.steer(float(info["bearing"]), float(info["distance"]), bool(info.get("bumper")))
 
 
-class TrackerPid(_Steering):
-    """MIL+PID. When the tracker reports a failure it stops until the tracker finds the box again."""
+class TrackerPid(Steering):
+    """MIL+PID. When the tracker reports a failure it stops until the tracker finds the box again.
+
+    That rule is kept because it is what the paper's row does, and it seldom matters: OpenCV's
+    MIL reports a box on (almost) every frame, right or wrong, so MIL+PID fails by drifting onto
+    the background and steering after it, not by stopping."""
 
     name = "mil_pid"
 
@@ -97,10 +129,12 @@ class TrackerPid(_Steering):
         super().__init__(config)
         self._tracker: Any = None
         self._start_height = self._start_distance = 0.0
-        self._focal_px = 0.0
+        #: Frames on which the tracker reported a failure (and the robot stopped), this episode.
+        self.failures = 0
 
     def begin(self, frame: np.ndarray, info: dict[str, Any]) -> None:
         self.reset()
+        self.failures = 0
         box = info.get("box")
         if box is None:
             raise ValueError("MIL+PID needs the person in view in the first frame (its box is None)")
@@ -108,15 +142,27 @@ class TrackerPid(_Steering):
         self._tracker = cv2.TrackerMIL.create()
         self._tracker.init(_bgr(frame), (int(x0), int(y0), max(1, int(x1 - x0)), max(1, int(y1 - y0))))
         self._start_height, self._start_distance = max(1.0, y1 - y0), float(info["distance"])
-        self._focal_px = frame.shape[1] / 2 / math.tan(math.radians(D435_HFOV_DEG) / 2)
 
     def act(self, frame: np.ndarray, info: dict[str, Any]) -> int:
         found, (x, y, w, h) = self._tracker.update(_bgr(frame))
         if not found or h <= 0:
-            return nearest_primitive(0.0, 0.0)
-        bearing = math.atan2(frame.shape[1] / 2 - (x + w / 2), self._focal_px)  # left is positive
+            self.failures += 1
+            return STOP
+        bearing = bearing_of(x + w / 2, frame.shape[1])
         distance = self._start_distance * self._start_height / h
         return self.steer(bearing, distance)
+
+
+class StopPolicy:
+    """Always the "stop" primitive."""
+
+    name = "stop"
+
+    def begin(self, frame: np.ndarray, info: dict[str, Any]) -> None:
+        pass
+
+    def act(self, frame: np.ndarray, info: dict[str, Any]) -> int:
+        return STOP
 
 
 class RandomPolicy:

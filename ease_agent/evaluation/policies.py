@@ -13,7 +13,7 @@ if TYPE_CHECKING:
     from ease_agent.evaluation.episodes import Policy
 
 LEARNED = ("ease", "hybrid", "supervised")
-BASELINES = ("mil_pid", "random", "oracle_pid")
+BASELINES = ("mil_pid", "hog_pid", "random", "stop", "oracle_pid")
 POLICIES = LEARNED + BASELINES
 
 
@@ -23,7 +23,8 @@ def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None
     `checkpoints` names another); `seed` seeds whatever the policy draws at random."""
     from ease_agent import checkpoint
     from ease_agent.control.controller import EaseController
-    from ease_agent.evaluation.baselines import OraclePid, RandomPolicy, TrackerPid
+    from ease_agent.evaluation.baselines import OraclePid, RandomPolicy, StopPolicy, TrackerPid
+    from ease_agent.evaluation.detector_pid import HogPid
     from ease_agent.evaluation.episodes import ControllerPolicy
 
     if name in LEARNED:
@@ -31,6 +32,10 @@ def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None
         return ControllerPolicy(name, EaseController(checkpoint.load(path, threads=threads), seed=seed))
     if name == "mil_pid":
         return TrackerPid()
+    if name == "hog_pid":
+        return HogPid()
+    if name == "stop":
+        return StopPolicy()
     if name == "oracle_pid":
         return OraclePid()
     if name == "random":

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import platform
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,49 +38,120 @@ def write_results(out: Path, config: dict[str, Any], summary: dict[str, Any], de
     return path
 
 
-def _cell(fig: dict[str, Any] | None, *keys: str, digits: int = 0) -> str:
-    if fig is None:
-        return "–"
-    return " / ".join(f"{fig[k]:.{digits}f}" for k in keys)
+#: Figures per policy, then scenario (`results.figures`).
+Details = dict[str, dict[str, dict[str, Any]]]
+HORIZON_TITLES = {"session": "the whole session",
+                  "advat": "AD-VAT's protocol, the first steps of the same runs"}
 
 
-def tables(details: dict[str, dict[str, dict[str, Any]]], scenarios: Sequence[str]) -> str:
+def _number(value: float | None, digits: int) -> str:
+    return "–" if value is None else f"{value:.{digits}f}"
+
+
+def _mean_cell(estimate: dict[str, Any], digits: int) -> str:
+    """mean ± standard deviation [95 % interval]."""
+    text = _number(estimate["mean"], digits)
+    if estimate["std"] is not None:
+        text += f" ± {_number(estimate['std'], digits)}"
+    if estimate["ci95"] is not None:
+        low, high = estimate["ci95"]
+        text += f" [{_number(low, digits)}, {_number(high, digits)}]"
+    return text
+
+
+def _share_cell(share: dict[str, Any], episodes: int) -> str:
+    low, high = share["ci95"]
+    return f"{share['share']:.2f} [{low:.2f}, {high:.2f}] ({share['count']}/{episodes})"
+
+
+def horizon_table(details: Details, scenarios: Sequence[str], horizon: str) -> str:
+    """One row per policy and scenario: AR, AL, kept to the end, in view, each with its interval."""
+    rows = ""
+    for policy, by in details.items():
+        for scenario in scenarios:
+            if scenario not in by:
+                continue
+            fig = by[scenario]["horizons"][horizon]
+            kept = _share_cell(fig["kept"], by[scenario]["episodes"])
+            rows += (f"| {policy} | {scenario} | {_mean_cell(fig['AR'], 0)} | {_mean_cell(fig['AL'], 0)} | "
+                     f"{kept} | {_mean_cell(fig['in_view'], 2)} |\n")
+    return ("| policy | scenario | AR | AL | kept to the end | in view |\n|---|---|---|---|---|---|\n" + rows)
+
+
+def _grid(rows: dict[str, dict[str, dict[str, Any]]], scenarios: Sequence[str],
+          cell: Callable[[dict[str, Any]], str]) -> str:
+    """The paper's layout: a row per name (a policy, or a policy and detector), a column per scenario."""
     head = "| model | " + " | ".join(s.capitalize() for s in scenarios) + " |\n"
     rule = "|---|" + "---|" * len(scenarios) + "\n"
-    tracking = "".join(f"| {p} | " + " | ".join(_cell(by.get(s), "AR_mean", "AL_mean") for s in scenarios)
-                       + " |\n" for p, by in details.items())
-    spread = "".join(f"| {p} | " + " | ".join(_cell(by.get(s), "AR_std", "AL_std") for s in scenarios)
-                     + " |\n" for p, by in details.items())
-    in_view = "".join(f"| {p} | " + " | ".join(_cell(by.get(s), "in_view", digits=2) for s in scenarios)
-                      + " |\n" for p, by in details.items())
-    seg_rows, f1_rows, summary_rows = "", "", ""
-    for policy, by in details.items():
-        if not all("segmentation" in fig for fig in by.values()):
-            continue
-        for detector in DETECTORS:
-            segs = {s: by[s]["segmentation"][detector] for s in scenarios if s in by}
-            seg_rows += f"| {policy} ({detector}) | " + " | ".join(
-                f"{segs[s]['iou_hungarian']:.2f} / {segs[s]['acc_hungarian']:.2f} "
-                f"({segs[s]['iou_positional']:.2f} / {segs[s]['acc_positional']:.2f})" if s in segs else "–"
-                for s in scenarios) + " |\n"
-            f1_rows += f"| {policy} ({detector}) | " + " | ".join(
-                f"{segs[s]['f1_strict']:.2f} / {segs[s]['f1_relaxed']:.2f} "
-                f"({segs[s]['predicted']:.1f} vs {segs[s]['ground_truth']:.1f})" if s in segs else "–"
-                for s in scenarios) + " |\n"
-        summary_rows += f"| {policy} | " + " | ".join(
-            f"{by[s]['summaries']['per_event']:.2f} / {by[s]['summaries']['coverage']:.2f} / "
-            f"{by[s]['summaries']['duplicates']:.1f}" if s in by else "–" for s in scenarios) + " |\n"
-    return (
-        "## Table II: active tracking, AR / AL (mean over episodes)\n\n" + head + rule + tracking
-        + "\nStandard deviation, AR / AL:\n\n" + head + rule + spread
-        + "\nShare of frames with the person in view (the paper's real-world tracking success):\n\n"
-        + head + rule + in_view
-        + "\n## Table I: segmentation, IoU / Acc, Hungarian matching (position-by-position matching in"
-          " brackets)\n\n" + head + rule + seg_rows
-        + "\n## Event boundaries: F1 strict (2 to 15 frames) / relaxed (15 to 45 frames), mean over the"
-          " tolerances (predicted vs true boundaries per episode in brackets)\n\n" + head + rule + f1_rows
-        + "\n## Keyframes: per true event / share of true events with one / duplicates per episode\n\n"
-        + head + rule + summary_rows)
+    body = "".join(f"| {name} | " + " | ".join(cell(by[s]) if s in by else "–" for s in scenarios) + " |\n"
+                   for name, by in rows.items())
+    return head + rule + body
+
+
+def _segmentation_cell(seg: dict[str, Any]) -> str:
+    return (f"{seg['iou_hungarian']:.2f} / {seg['acc_hungarian']:.2f} "
+            f"({seg['iou_positional']:.2f} / {seg['acc_positional']:.2f})")
+
+
+def _boundary_cell(seg: dict[str, Any]) -> str:
+    return (f"{seg['f1_strict']:.2f} / {seg['f1_relaxed']:.2f} "
+            f"({seg['predicted']:.1f} vs {seg['ground_truth']:.1f})")
+
+
+def _summary_cell(fig: dict[str, Any]) -> str:
+    summary = fig["summaries"]
+    return f"{summary['per_event']:.2f} / {summary['coverage']:.2f} / {summary['duplicates']:.1f}"
+
+
+def _advat_cell(fig: dict[str, Any]) -> str:
+    advat = fig["horizons"]["advat"]
+    return f"{advat['AR']['mean']:.0f} / {advat['AL']['mean']:.0f}"
+
+
+def tables(details: Details, scenarios: Sequence[str]) -> str:
+    first = next(iter(next(iter(details.values())).values()))["horizons"]
+    steps = {name: fig["steps"] for name, fig in first.items()}
+    learned = {p: by for p, by in details.items() if all("segmentation" in fig for fig in by.values())}
+    # One row per learned policy and detector, each cell that detector's figures.
+    by_detector = {f"{p} ({d})": {s: fig["segmentation"][d] for s, fig in by.items()}
+                   for p, by in learned.items() for d in DETECTORS}
+    session = (f"## Headline: {HORIZON_TITLES['session']} ({steps['session']} steps of one camera frame, "
+               f"{steps['session'] / 30:.0f} s)\n\n{INTERVALS_NOTE}\n\n")
+    same = ("The runs are no longer than AD-VAT's 500 steps, so this horizon is the whole run too.\n\n"
+            if steps["advat"] == steps["session"] else "")
+    sections = [
+        session + horizon_table(details, scenarios, "session"),
+        f"## {HORIZON_TITLES['advat']} ({steps['advat']})\n\n{same}"
+        + horizon_table(details, scenarios, "advat"),
+        f"## Table II: active tracking over AD-VAT's {steps['advat']} steps, AR / AL (mean over episodes)"
+        "\n\n" + _grid(details, scenarios, _advat_cell),
+    ]
+    if not learned:
+        return "\n".join([*sections, "No learned policy (with a segmentation signal) ran: no Table I.\n"])
+    sections += [
+        "## Table I: segmentation over the whole episode, IoU / Acc, Hungarian matching (position-by-position"
+        f" matching in brackets)\n\n{DETECTORS_NOTE}\n\n" + _grid(by_detector, scenarios, _segmentation_cell),
+        "## Event boundaries: F1 strict (2 to 15 frames) / relaxed (15 to 45 frames), mean over the"
+        " tolerances (predicted vs true boundaries per episode in brackets)\n\n"
+        + _grid(by_detector, scenarios, _boundary_cell),
+        "## Keyframes: per true event / share of true events with one / duplicates per episode\n\n"
+        + _grid(learned, scenarios, _summary_cell),
+    ]
+    return "\n".join(sections)
+
+
+INTERVALS_NOTE = (
+    "Each figure is mean ± sample standard deviation [95 % Student t interval] over the episodes; "
+    "kept to the end is the share of episodes that ran the whole horizon without the target being "
+    "lost [95 % Wilson interval] (count / episodes). AD-VAT's figures below come from the first steps "
+    "of these same runs: the lost rule looks only at the past, so they equal separate episodes of "
+    "that length. The survival plot shows, per step, the share of episodes still tracking.")
+DETECTORS_NOTE = (
+    "`entropy` is the paper's detector (H_t of L_E over 30 frames); `raw_peaks` (peaks of L_E itself) "
+    "and `mean_ratio` (L_E above 1.5 times its running mean) the perception baselines on the same "
+    "stream; `fixed_interval` ignores the video: a boundary every L frames, L the episode's mean true "
+    "segment length (it knows how many events there are). A detector that does not beat "
+    "`fixed_interval` has not shown that it sees events.")
 
 
 def write_report(out: Path, command: str, config: dict[str, Any], details: dict[str, Any],
@@ -88,14 +159,16 @@ def write_report(out: Path, command: str, config: dict[str, Any], details: dict[
     lines = [
         "# EASE evaluation in the twin\n",
         f"Command: `{command}`  \nCode version: `{code_version()}`  \nDate: {time.strftime('%Y-%m-%d')}"
-        f"  \nEpisodes per policy and scenario: {config['episodes']} (seeds {config['seeds']}), at most "
-        f"{config['max_steps']} steps each; took {seconds / 60:.1f} min.\n",
+        f"  \nEpisodes per policy and scenario: {config['episodes']} (seeds {config['seeds']}, the same for "
+        f"every policy), at most {config['frames']} steps each (AD-VAT's score over the first "
+        f"{config['horizons']['advat']}); took {seconds / 60:.1f} min.\n",
         PAPER_NOTE + "\n",
         "Policies: `ease`, `hybrid`, `supervised` are the trained checkpoints (their segmentation is "
-        "perception's L_E stream under each detector: `entropy` is the paper's, `raw_peaks` and "
-        "`mean_ratio` the baselines); `mil_pid` is OpenCV's MIL tracker initialised on the person's "
-        "true box in the first frame plus a PID; `random` a uniformly random primitive; `oracle_pid` "
-        "a PID on the twin's true bearing and distance (the upper bound).\n",
+        "perception's L_E stream under each detector); `mil_pid` is OpenCV's MIL tracker initialised on "
+        "the person's true box in the first frame plus a PID; `hog_pid` OpenCV's HOG people detector on "
+        "every frame plus the same PID, with no ground truth at all; `random` a uniformly random "
+        "primitive; `stop` never moves; `oracle_pid` a PID on the twin's true bearing and distance "
+        "(the upper bound).\n",
         tables(details, config["scenarios"]),
         "## Plots\n",
         *[f"![{p.stem}]({p.name})\n" for p in plots],
@@ -147,18 +220,47 @@ def plot_trajectories(traces: Sequence[EpisodeTrace], path: Path) -> Path:
     return _save(fig, path)
 
 
-def plot_ar(details: dict[str, dict[str, dict[str, Any]]], scenarios: Sequence[str], path: Path) -> Path:
+def plot_ar(details: Details, scenarios: Sequence[str], path: Path) -> Path:
+    """The session's AR per policy and scenario, with its 95 % interval."""
     policies = list(details)
     width = 0.8 / len(scenarios)
     fig, ax = plt.subplots(figsize=(1.4 * len(policies) + 2, 3.4))
     for k, scenario in enumerate(scenarios):
-        means = [details[p][scenario]["AR_mean"] if scenario in details[p] else 0.0 for p in policies]
-        spread = [details[p][scenario]["AR_std"] if scenario in details[p] else 0.0 for p in policies]
+        ar = [details[p][scenario]["horizons"]["session"]["AR"] if scenario in details[p] else None
+              for p in policies]
+        means = [a["mean"] if a else 0.0 for a in ar]
+        spread = np.array([[a["mean"] - a["ci95"][0], a["ci95"][1] - a["mean"]] if a and a["ci95"] else [0, 0]
+                           for a in ar]).T
         ax.bar(np.arange(len(policies)) + k * width, means, width, yerr=spread, capsize=2, label=scenario)
     ax.set_xticks(np.arange(len(policies)) + width * (len(scenarios) - 1) / 2, policies, fontsize=8)
     ax.axhline(0, color="black", lw=0.6)
-    ax.set(ylabel="AR (mean, std)", title="Accumulated reward per policy and scenario")
+    ax.set(ylabel="AR (mean, 95 % interval)", title="Accumulated reward over the whole session")
     ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_survival(details: Details, scenarios: Sequence[str], path: Path) -> Path:
+    """Per scenario, the share of episodes still tracking at each step, one line per policy."""
+    fig, axes = plt.subplots(1, len(scenarios), figsize=(max(6.5, 4.2 * len(scenarios)), 3.6), squeeze=False)
+    for ax, scenario in zip(axes[0], scenarios, strict=True):
+        steps = 0
+        for k, (policy, by) in enumerate(details.items()):
+            if scenario not in by:
+                continue
+            horizon = by[scenario]["horizons"]["session"]
+            steps = horizon["steps"]
+            curve = horizon["survival"]
+            # A step function: each share holds until the next change, and to the horizon.
+            # Each line thinner than the one before, so curves that coincide (often at 1) all show.
+            ax.step([*curve["step"], steps], [*curve["share"], curve["share"][-1]], where="post",
+                    label=policy, lw=max(0.8, 3.0 - 0.5 * k))
+        advat = next(iter(details.values()))[scenario]["horizons"]["advat"]["steps"]
+        if advat < steps:
+            ax.axvline(advat, color="grey", ls=":", lw=1)
+        ax.set(xlabel="step (camera frame)", ylabel="share still tracking", ylim=(-0.03, 1.03),
+               xlim=(0, steps), title=scenario)
+    axes[0][-1].legend(fontsize=7, loc="lower left")
+    fig.suptitle("Episodes not yet lost by AD-VAT's rule (dotted: its 500 steps)", fontsize=10)
     return _save(fig, path)
 
 
@@ -186,11 +288,12 @@ def _save(fig: Any, path: Path) -> Path:
 
 def plots(traces: Sequence[EpisodeTrace], details: dict[str, Any], scenarios: Sequence[str],
           out: Path) -> list[Path]:
-    """The four plots, from the first episode of the first scenario (and of the first policy with
-    a segmentation signal)."""
+    """The plots: AR and survival over every episode; trajectories, H_t and keyframes from the
+    first episode of the first scenario (and of the first policy with a segmentation signal)."""
     first_scenario, first_seed = traces[0].scenario, traces[0].seed
     same_episode = [t for t in traces if t.scenario == first_scenario and t.seed == first_seed]
     made = [plot_ar(details, scenarios, out / "ar.png"),
+            plot_survival(details, scenarios, out / "survival.png"),
             plot_trajectories(same_episode, out / "trajectories.png")]
     learned = next((t for t in same_episode if t.errors is not None), None)
     if learned is not None:

@@ -1,6 +1,7 @@
-"""From episode traces to the figures `ease eval` reports: tracking (AD-VAT) for every policy,
-and for every policy with a segmentation signal the boundary, segmentation and summary scores of
-each detector on its L_E stream. Per-episode scores are averaged over the episodes."""
+"""From episode traces to the figures `ease eval` reports: tracking (AD-VAT's rule) over each
+horizon for every policy, with intervals, and for every policy with a segmentation signal the
+boundary, segmentation and summary scores of each detector on its L_E stream (averaged over the
+episodes, over the whole episode)."""
 
 from __future__ import annotations
 
@@ -10,24 +11,49 @@ from typing import Any
 
 from ease_agent.evaluation.boundaries import RELAXED, STRICT, match, mean_over
 from ease_agent.evaluation.episodes import EpisodeTrace
-from ease_agent.evaluation.segmentation import MATCHINGS, score
+from ease_agent.evaluation.intervals import t_interval, wilson_interval
+from ease_agent.evaluation.segmentation import MATCHINGS, score, segments
 from ease_agent.evaluation.summaries import summary_score
-from ease_agent.evaluation.tracking import summarise
+from ease_agent.evaluation.tracking import (
+    EpisodeScore,
+    Horizon,
+    in_view_share,
+    kept_to_the_end,
+    prefix_score,
+    survival,
+)
 from ease_agent.perception.boundaries import DetectorConfig, detect
 
-#: The paper's detector first; the other two are the perception issue's baselines.
-DETECTORS = ("entropy", "raw_peaks", "mean_ratio")
+#: The paper's detector first; then the perception issue's baselines on the same L_E (peaks of
+#: the raw error, and the running-mean ratio rule), and a detector that ignores the video.
+DETECTORS = ("entropy", "raw_peaks", "mean_ratio", "fixed_interval")
+#: The tracking figures, each a mean with its interval; `kept` is a share with its own.
+MEANS = ("AR", "AL", "in_view")
 
 
 def _mean(values: Sequence[float]) -> float:
     return statistics.fmean(values) if values else 0.0
 
 
+def fixed_interval_boundaries(truth: Sequence[int], length: int) -> list[int]:
+    """A boundary every L frames, L the episode's mean true segment length: as many segments as
+    the truth, all of one length. It ignores the video and knows how many events there are, so a
+    detector on L_E has to beat it to show it sees events at all."""
+    count = len(segments(truth, length))
+    return [round(k * length / count) for k in range(1, count)]
+
+
+def predicted_boundaries(trace: EpisodeTrace, detector: str) -> list[int]:
+    if detector == "fixed_interval":
+        return fixed_interval_boundaries(trace.true_boundaries(), trace.frames)
+    assert trace.errors is not None
+    return [b.frame for b in detect(trace.errors, DetectorConfig(kind=detector))]
+
+
 def segmentation_figures(trace: EpisodeTrace, detector: str) -> dict[str, Any]:
     """Boundary P/R/F1 (per tolerance and averaged over each range) and IoU/accuracy under both
     matchings, for one detector on one episode."""
-    assert trace.errors is not None
-    predicted = [b.frame for b in detect(trace.errors, DetectorConfig(kind=detector))]
+    predicted = predicted_boundaries(trace, detector)
     truth = trace.true_boundaries()
     figures: dict[str, Any] = {"predicted": len(predicted), "ground_truth": len(truth)}
     for label, tolerances in (("strict", STRICT), ("relaxed", RELAXED)):
@@ -60,16 +86,45 @@ def _average(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def figures(traces: Sequence[EpisodeTrace]) -> dict[str, Any]:
+def horizon_score(trace: EpisodeTrace, steps: int) -> tuple[EpisodeScore, float]:
+    """The episode's score over its first `steps` steps, and the share of the frames those steps
+    produced with the person in view."""
+    scored = prefix_score(trace.rewards, steps)
+    return scored, in_view_share(trace.in_view[1:scored.length + 1])
+
+
+def tracking_figures(traces: Sequence[EpisodeTrace], horizon: Horizon) -> dict[str, Any]:
+    """AR, AL and the in-view share (mean, standard deviation, t interval), the share kept to the
+    end (Wilson interval) and the survival curve, over one horizon."""
+    scores = [horizon_score(t, horizon.steps) for t in traces]
+    values = {"AR": [s.reward for s, _ in scores], "AL": [float(s.length) for s, _ in scores],
+              "in_view": [v for _, v in scores]}
+    # What any episode can score over the horizon: the reward per step lies in [-1, 1].
+    bounds = {"AR": (-horizon.steps, horizon.steps), "AL": (0, horizon.steps), "in_view": (0, 1)}
+    kept = sum(kept_to_the_end(s, horizon.steps) for s, _ in scores)
+    curve = survival([s for s, _ in scores], horizon.steps)
+    # Only where the curve steps down (it starts at 1 at step 0): 1801 points say no more.
+    changes = [k for k in range(1, len(curve)) if curve[k] != curve[k - 1]]
+    return {"steps": horizon.steps, **{name: t_interval(values[name], bounds=bounds[name]).as_dict()
+                                       for name in MEANS},
+            "kept": wilson_interval(kept, len(traces)).as_dict(),
+            "survival": {"step": [0, *changes], "share": [curve[0], *(curve[k] for k in changes)]}}
+
+
+def episode_figures(trace: EpisodeTrace, horizons: Sequence[Horizon]) -> dict[str, Any]:
+    row: dict[str, Any] = {"seed": trace.seed}
+    for horizon in horizons:
+        scored, in_view = horizon_score(trace, horizon.steps)
+        row[horizon.name] = {"AR": scored.reward, "AL": scored.length, "lost": scored.lost,
+                             "kept": kept_to_the_end(scored, horizon.steps), "in_view": in_view}
+    return row
+
+
+def figures(traces: Sequence[EpisodeTrace], horizons: Sequence[Horizon]) -> dict[str, Any]:
     """All figures of one policy in one scenario."""
-    tracking = summarise([t.score for t in traces])
-    out: dict[str, Any] = {
-        "AR_mean": tracking.ar_mean, "AR_std": tracking.ar_std, "AL_mean": tracking.al_mean,
-        "AL_std": tracking.al_std, "in_view": _mean([t.in_view_share for t in traces]),
-        "episodes": len(traces),
-        "per_episode": [{"seed": t.seed, "AR": t.score.reward, "AL": t.score.length, "lost": t.score.lost,
-                         "in_view": t.in_view_share} for t in traces],
-    }
+    out: dict[str, Any] = {"episodes": len(traces),
+                           "horizons": {h.name: tracking_figures(traces, h) for h in horizons},
+                           "per_episode": [episode_figures(t, horizons) for t in traces]}
     if all(t.errors is not None for t in traces):
         out["segmentation"] = {d: _average([segmentation_figures(t, d) for t in traces]) for d in DETECTORS}
         out["summaries"] = _average([keyframe_figures(t) for t in traces])
@@ -77,17 +132,21 @@ def figures(traces: Sequence[EpisodeTrace]) -> dict[str, Any]:
 
 
 def summary(details: dict[str, dict[str, dict[str, Any]]]) -> dict[str, Any]:
-    """The headline figures (`ease eval --json`): tracking for all, the paper's detector with
-    Hungarian matching where the policy has a segmentation signal."""
+    """The headline figures (`ease eval --json`): tracking over each horizon for all (without the
+    survival curve), the paper's detector with Hungarian matching where the policy has a
+    segmentation signal, and beside it the fixed-interval detector it has to beat."""
     out: dict[str, dict[str, dict[str, Any]]] = {}
     for policy, scenarios in details.items():
         for scenario, fig in scenarios.items():
-            row = {k: round(fig[k], 3) for k in ("AR_mean", "AR_std", "AL_mean", "AL_std", "in_view")}
+            row: dict[str, Any] = {"episodes": fig["episodes"]}
+            for name, horizon in fig["horizons"].items():
+                row[name] = {k: v for k, v in horizon.items() if k != "survival"}
             if "segmentation" in fig:
-                seg = fig["segmentation"]["entropy"]
+                seg, fixed = fig["segmentation"]["entropy"], fig["segmentation"]["fixed_interval"]
                 row |= {"f1_strict": round(seg["f1_strict"], 3), "f1_relaxed": round(seg["f1_relaxed"], 3),
-                        "iou": round(seg["iou_hungarian"], 3), "acc": round(seg["acc_hungarian"], 3)}
-            row["episodes"] = fig["episodes"]
+                        "iou": round(seg["iou_hungarian"], 3), "acc": round(seg["acc_hungarian"], 3),
+                        "iou_fixed_interval": round(fixed["iou_hungarian"], 3),
+                        "acc_fixed_interval": round(fixed["acc_hungarian"], 3)}
             out.setdefault(policy, {})[scenario] = row
     return {"policies": out}
 

@@ -1,29 +1,41 @@
 """Episodes for many policies and scenarios, in parallel: one job per (policy, scenario, episode),
 each in a spawned worker process (never forked: a worker builds its own pybullet and torch), all
-lock-step. Every policy meets the same episode seeds, so they face the same rooms and people."""
+lock-step. Every policy meets the same episode seeds, so they face the same rooms and people.
+
+Each episode runs for the whole session (`frames` steps, 1800 = 60 s) unless the target is lost;
+AD-VAT's 500-step score is read off the same run's first 500 steps (`tracking.prefix_score`), so
+no second run is needed."""
 
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import multiprocessing
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ease_agent.evaluation.episodes import EpisodeTrace, run_episodes
 from ease_agent.evaluation.policies import POLICIES, make_policy
+from ease_agent.evaluation.tracking import MAX_STEPS, SESSION_STEPS, Horizon
 from sim_twin.scenarios import SCENARIOS
+
+#: A worker is one core: numpy's OpenBLAS (which reads this when numpy loads, so it is set before
+#: the spawn) and OpenCV get one thread each, as torch does; otherwise each of N workers may
+#: start a thread per core for its larger matrix products and images.
+WORKER_ENVIRONMENT = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 
 
 @dataclass(frozen=True)
 class EvalConfig:
     policies: tuple[str, ...] = POLICIES
     scenarios: tuple[str, ...] = ("room",)
-    episodes: int = 10
+    #: Per policy and scenario; the headline's intervals want at least 20. The same seeds for all.
+    episodes: int = 20
     seed: int = 0
-    max_steps: int = 500  # AD-VAT's episode length
+    frames: int = SESSION_STEPS  # steps per episode, one camera frame each: the whole 60 s session
     workers: int = field(default_factory=lambda: os.cpu_count() or 1)
     checkpoints: dict[str, Path] = field(default_factory=dict)
 
@@ -34,15 +46,21 @@ class EvalConfig:
         unknown = [s for s in self.scenarios if s not in SCENARIOS]
         if unknown:
             raise ValueError(f"unknown scenarios {unknown}; known: {', '.join(SCENARIOS)}")
-        if self.episodes < 1 or self.max_steps < 1 or self.workers < 1:
-            raise ValueError("episodes, max_steps and workers must be at least 1")
+        if self.episodes < 1 or self.frames < 1 or self.workers < 1:
+            raise ValueError("episodes, frames and workers must be at least 1")
 
     def seeds(self) -> list[int]:
         return [self.seed * 1000 + k for k in range(self.episodes)]
 
+    def horizons(self) -> tuple[Horizon, Horizon]:
+        """The session (the headline) and AD-VAT's 500 steps; a run shorter than 500 steps has
+        no 500-step prefix, so there both horizons are the whole run."""
+        return Horizon("session", self.frames), Horizon("advat", min(MAX_STEPS, self.frames))
+
     def as_dict(self) -> dict[str, Any]:
         return {"policies": list(self.policies), "scenarios": list(self.scenarios), "episodes": self.episodes,
-                "seed": self.seed, "seeds": self.seeds(), "max_steps": self.max_steps,
+                "seed": self.seed, "seeds": self.seeds(), "frames": self.frames,
+                "horizons": {h.name: h.steps for h in self.horizons()},
                 "checkpoints": {k: str(v) for k, v in self.checkpoints.items()}}
 
 
@@ -57,12 +75,16 @@ class Job:
 
 def run_job(job: Job) -> EpisodeTrace:
     """One episode in this process (a worker's entry point)."""
+    if multiprocessing.parent_process() is not None:  # a worker: one core (see WORKER_ENVIRONMENT)
+        import cv2
+
+        cv2.setNumThreads(1)
     policy = make_policy(job.policy, job.seed, job.checkpoints, threads=1)
     return run_episodes(policy, job.scenario, [job.seed], max_steps=job.max_steps)[0]
 
 
 def jobs(config: EvalConfig) -> list[Job]:
-    return [Job(p, s, seed, config.max_steps, dict(config.checkpoints))
+    return [Job(p, s, seed, config.frames, dict(config.checkpoints))
             for p in config.policies for s in config.scenarios for seed in config.seeds()]
 
 
@@ -78,7 +100,8 @@ def run_all(config: EvalConfig,
         return traces
     context = multiprocessing.get_context("spawn")
     with concurrent.futures.ProcessPoolExecutor(config.workers, mp_context=context) as pool:
-        futures = {pool.submit(run_job, job): index for index, job in enumerate(todo)}
+        with _environment(WORKER_ENVIRONMENT):  # the workers start on these submits
+            futures = {pool.submit(run_job, job): index for index, job in enumerate(todo)}
         results: dict[int, EpisodeTrace] = {}
         try:
             for future in concurrent.futures.as_completed(futures):
@@ -89,3 +112,18 @@ def run_all(config: EvalConfig,
                 future.cancel()
             raise
     return [results[i] for i in range(len(todo))]
+
+
+@contextlib.contextmanager
+def _environment(values: dict[str, str]) -> Iterator[None]:
+    """These environment variables set for what starts inside, as they were afterwards."""
+    before = {name: os.environ.get(name) for name in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for name, value in before.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value

@@ -1,6 +1,10 @@
 """Active tracking by the AD-VAT protocol: an episode ends after 500 steps, or when the reward
 has been at or below -0.99 for more than 20 steps in a row (the target is lost); AR is the sum
-of the per-step reward over the episode and AL its length."""
+of the per-step reward over the episode and AL its length.
+
+`ease eval` scores two horizons of one run: the whole session (60 s, 1800 steps of one camera
+frame each: the headline, because a person is followed for a session, not for 17 s) and AD-VAT's
+500 steps beside it, taken from the same run's first 500 steps (`prefix_score`)."""
 
 from __future__ import annotations
 
@@ -9,7 +13,8 @@ import statistics
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-MAX_STEPS = 500
+MAX_STEPS = 500  # AD-VAT's episode
+SESSION_STEPS = 1800  # the whole session: 60 s at 30 camera frames per second
 LOST_STEPS = 20
 LOST_REWARD = -0.99
 EXPECTED_DISTANCE_M = 2.5  # d*: AD-VAT's 250 cm
@@ -43,6 +48,47 @@ def split_episodes(rewards: Iterable[float], max_steps: int = MAX_STEPS,
     if length:
         episodes.append(EpisodeScore(total, length, False))
     return episodes
+
+
+@dataclass(frozen=True)
+class Horizon:
+    """A horizon the tracking figures are computed over: a name and a number of steps."""
+
+    name: str
+    steps: int
+
+
+def prefix_score(rewards: Sequence[float], steps: int, lost_steps: int = LOST_STEPS) -> EpisodeScore:
+    """The episode of at most `steps` steps that a longer run's rewards begin with. The lost rule
+    looks only at rewards so far, and a policy and the twin are deterministic for a seed, so this
+    is exactly the score of a `steps`-step episode of the same seed and policy: AD-VAT's 500
+    steps come from the session's run instead of a second run (tested on real episodes)."""
+    if steps < 1:
+        raise ValueError(f"a horizon is at least one step, not {steps}")
+    episodes = split_episodes(rewards, max_steps=steps, lost_steps=lost_steps)
+    return episodes[0] if episodes else EpisodeScore(0.0, 0, False)
+
+
+def kept_to_the_end(score: EpisodeScore, steps: int) -> bool:
+    """The target was followed for the whole horizon: the episode ran its `steps` without being lost."""
+    return not score.lost and score.length >= steps
+
+
+def survival(scores: Sequence[EpisodeScore], steps: int) -> list[float]:
+    """The share of episodes still tracking at step k, for k = 0 .. `steps`: an episode ended by
+    the lost rule at AL stops counting from step AL on (it was declared lost there, 21 steps after
+    the target was last good); the others count to the end."""
+    if not scores:
+        raise ValueError("no episodes for a survival curve")
+    ended = [0] * (steps + 2)
+    for score in scores:
+        if score.lost:
+            ended[min(score.length, steps + 1)] += 1
+    share, still = [], len(scores)
+    for k in range(steps + 1):
+        still -= ended[k]
+        share.append(still / len(scores))
+    return share
 
 
 @dataclass(frozen=True)

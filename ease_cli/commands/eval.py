@@ -9,6 +9,7 @@ import shlex
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from tqdm import tqdm
 
@@ -32,14 +33,19 @@ def _checkpoint(text: str) -> tuple[str, Path]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ease_agent.evaluation.policies import POLICIES
+    from ease_agent.evaluation.tracking import MAX_STEPS, SESSION_STEPS
 
     parser.add_argument("--policies", type=_names, default=POLICIES, metavar="A,B",
                         help=f"comma-separated, from {', '.join(POLICIES)} (default: all)")
     parser.add_argument("--scenarios", type=_names, default=("room",), metavar="A,B",
                         help="comma-separated, from room, city, urban, office (default room)")
-    parser.add_argument("--episodes", type=int, default=10, help="episodes per policy and scenario")
+    parser.add_argument("--episodes", type=int, default=20,
+                        help="episodes per policy and scenario (default 20: the intervals want that many)")
     parser.add_argument("--seed", type=int, default=0, help="picks the episodes; every policy gets the same")
-    parser.add_argument("--max-steps", type=int, default=500, help="episode length (AD-VAT's 500)")
+    parser.add_argument("--frames", "--max-steps", dest="frames", type=int, default=SESSION_STEPS,
+                        metavar="N", help=f"episode length in camera frames, one action each (default "
+                        f"{SESSION_STEPS}: the whole 60 s session); AD-VAT's {MAX_STEPS}-step score comes "
+                        f"from the first {MAX_STEPS} of the same runs (--max-steps is the old name)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel episodes")
     parser.add_argument("--checkpoint", type=_checkpoint, action="append", default=[], metavar="VARIANT=PATH",
                         help="score this checkpoint as VARIANT instead of the shipped one")
@@ -80,7 +86,7 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
             raise UsageError(f"checkpoint {path} for {name} does not exist")
     try:
         config = EvalConfig(policies=args.policies, scenarios=args.scenarios, episodes=args.episodes,
-                            seed=args.seed, max_steps=args.max_steps, workers=args.workers,
+                            seed=args.seed, frames=args.frames, workers=args.workers,
                             checkpoints=checkpoints)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
@@ -96,7 +102,8 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
             traces = run_all(config, done)
         except ValueError as exc:  # a policy that cannot run an episode (MIL without a first box)
             raise UsageError(f"an episode could not run: {exc}") from None
-    details = {p: {s: figures(ts) for s, ts in by.items()} for p, by in group(traces).items()}
+    horizons = config.horizons()
+    details = {p: {s: figures(ts, horizons) for s, ts in by.items()} for p, by in group(traces).items()}
     headline = summary(details)
     seconds = time.monotonic() - started
     results = report.write_results(out, config.as_dict(), headline, details, command, seconds)
@@ -105,10 +112,32 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     if args.json:
         print(json.dumps(headline))
     else:
-        for policy, by in headline["policies"].items():
-            for scenario, row in by.items():
-                extra = f"  F1 relaxed {row['f1_relaxed']:.2f}  IoU {row['iou']:.2f}" if "iou" in row else ""
-                print(f"{policy:>12} {scenario:<7} AR {row['AR_mean']:7.1f} ± {row['AR_std']:5.1f}  "
-                      f"AL {row['AL_mean']:5.1f}  in view {row['in_view']:.2f}{extra}")
+        print(_format(headline))
         print(f"results: {results}\nreport:  {written}")
     return 0
+
+
+def _interval(estimate: dict[str, Any], digits: int) -> str:
+    if estimate["ci95"] is None:
+        return f"{estimate['mean']:.{digits}f}"
+    low, high = estimate["ci95"]
+    return f"{estimate['mean']:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def _format(headline: dict[str, Any]) -> str:
+    """Two lines per policy and scenario, the session and AD-VAT's horizon, each figure with its
+    95 % interval (t for means, Wilson for the kept share)."""
+    lines = []
+    for policy, by in headline["policies"].items():
+        for scenario, row in by.items():
+            for k, name in enumerate(("session", "advat")):
+                fig = row[name]
+                kept = fig["kept"]
+                label = f"{policy:>12} {scenario:<7}" if k == 0 else " " * 20
+                extra = (f"  IoU {row['iou']:.2f} (fixed interval {row['iou_fixed_interval']:.2f})"
+                         if k == 0 and "iou" in row else "")
+                lines.append(f"{label} {name:<7} {fig['steps']:>5}: AR {_interval(fig['AR'], 0):<18} "
+                             f"AL {_interval(fig['AL'], 0):<18} kept {kept['share']:.2f} "
+                             f"[{kept['ci95'][0]:.2f}, {kept['ci95'][1]:.2f}]  "
+                             f"in view {_interval(fig['in_view'], 2)}{extra}")
+    return "\n".join(lines)

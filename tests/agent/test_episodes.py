@@ -1,10 +1,18 @@
-"""Scoring policies in AD-VAT episodes: the same seeds give the same episodes, and a trace holds
-what the metrics need."""
+"""Scoring policies in AD-VAT episodes: the same seeds give the same episodes, a trace holds
+what the metrics need, and a session's first 500 steps score as a 500-step episode."""
 
 from __future__ import annotations
 
-from ease_agent.evaluation.baselines import RandomPolicy
+from typing import Any
+
+import numpy as np
+
+from ease_agent.control.primitives import INDEX
+from ease_agent.evaluation.baselines import OraclePid, RandomPolicy
 from ease_agent.evaluation.episodes import run_episodes
+from ease_agent.evaluation.results import horizon_score
+from ease_agent.evaluation.runner import EvalConfig
+from ease_agent.evaluation.tracking import MAX_STEPS, SESSION_STEPS, prefix_score
 
 
 def test_the_same_seeds_give_the_same_scores_and_lengths_follow_the_rule() -> None:
@@ -19,3 +27,40 @@ def test_the_same_seeds_give_the_same_scores_and_lengths_follow_the_rule() -> No
     assert trace.frames == 13 and len(trace.actions) == len(trace.rewards) == 12
     assert len(trace.robot) == len(trace.target) == len(trace.in_view) == 13
     assert trace.score.reward == sum(trace.rewards) and trace.errors is None
+
+
+def test_the_first_500_steps_of_a_session_score_as_a_500_step_episode() -> None:
+    # AD-VAT's figures are read off the session's run (`prefix_score`) instead of a second run:
+    # that holds because the twin and a deterministic policy repeat themselves for a seed and the
+    # lost rule looks only at the past. The oracle is not lost in 500 steps (the cut at 500 is the
+    # step limit's); spinning on the spot loses the person within a turn (the cut is the lost rule's).
+    ends = []
+    for policy, seed in ((OraclePid, 2), (_Spin, 2)):
+        short = run_episodes(policy(), "room", [seed], max_steps=MAX_STEPS)[0]
+        longer = run_episodes(policy(), "room", [seed], max_steps=MAX_STEPS + 60)[0]
+        assert prefix_score(longer.rewards, MAX_STEPS) == short.score
+        assert horizon_score(longer, MAX_STEPS) == (short.score, short.in_view_share)
+        ends.append((short.score.length, short.score.lost, longer.score.length))
+    (oracle_length, oracle_lost, oracle_longer), (spin_length, spin_lost, _) = ends
+    assert (oracle_length, oracle_lost, oracle_longer) == (MAX_STEPS, False, MAX_STEPS + 60)
+    assert spin_lost and spin_length < MAX_STEPS
+
+
+class _Spin:
+    """Always turns left: the person is behind the robot for half of every 12 s turn."""
+
+    name = "spin"
+
+    def begin(self, frame: np.ndarray, info: dict[str, Any]) -> None:
+        pass
+
+    def act(self, frame: np.ndarray, info: dict[str, Any]) -> int:
+        return INDEX["turn_left"]
+
+
+def test_the_headline_is_the_whole_session_with_advat_beside_it() -> None:
+    config = EvalConfig(policies=("stop",))
+    assert config.episodes == 20 and config.frames == SESSION_STEPS == 1800
+    assert [(h.name, h.steps) for h in config.horizons()] == [("session", 1800), ("advat", MAX_STEPS)]
+    assert [h.steps for h in EvalConfig(policies=("stop",), frames=60).horizons()] == [60, 60]
+    assert config.seeds() == EvalConfig(policies=("oracle_pid",)).seeds() == list(range(20))

@@ -1,5 +1,6 @@
 """`ease eval` as a user runs it: two short episodes per policy in two spawned workers, then a
-complete results.json, report and plots read back."""
+complete results.json, report and plots read back; the headline's intervals, both horizons and
+the survival curve."""
 
 from __future__ import annotations
 
@@ -11,8 +12,9 @@ from pathlib import Path
 import cv2
 
 EASE = str(Path(sys.executable).parent / "ease")
-HEADLINE = {"AR_mean", "AR_std", "AL_mean", "AL_std", "in_view", "episodes"}
-SEGMENTATION = {"f1_strict", "f1_relaxed", "iou", "acc"}
+HEADLINE = {"episodes", "session", "advat"}
+HORIZON = {"steps", "AR", "AL", "in_view", "kept"}
+SEGMENTATION = {"f1_strict", "f1_relaxed", "iou", "acc", "iou_fixed_interval", "acc_fixed_interval"}
 
 
 def ease_eval(*args: str) -> subprocess.CompletedProcess[str]:
@@ -21,6 +23,7 @@ def ease_eval(*args: str) -> subprocess.CompletedProcess[str]:
 
 def test_eval_writes_a_complete_report(tmp_path: Path) -> None:
     out = tmp_path / "eval"
+    # --max-steps: the old name of --frames still works.
     result = ease_eval("--policies", "ease,mil_pid,random,oracle_pid", "--scenarios", "room",
                        "--episodes", "2", "--max-steps", "45", "--workers", "2", "--out", str(out), "--json")
     assert result.returncode == 0, result.stderr
@@ -31,13 +34,16 @@ def test_eval_writes_a_complete_report(tmp_path: Path) -> None:
         row = by["room"]
         expected = HEADLINE | (SEGMENTATION if policy == "ease" else set())
         assert set(row) == expected, policy
-        assert row["episodes"] == 2 and row["AL_mean"] <= 45 and 0 <= row["in_view"] <= 1
+        assert set(row["session"]) == HORIZON and row["session"]["steps"] == row["advat"]["steps"] == 45
+        assert row["episodes"] == 2 and row["session"]["AL"]["mean"] <= 45
+        assert 0 <= row["session"]["in_view"]["mean"] <= 1
     results = json.loads((out / "results.json").read_text())
     assert results["summary"] == printed
     assert results["config"]["seeds"] == [0, 1] and results["code_version"]
+    assert results["config"]["frames"] == 45
     ease_room = results["details"]["ease"]["room"]
     assert [e["seed"] for e in ease_room["per_episode"]] == [0, 1]
-    assert set(ease_room["segmentation"]) == {"entropy", "raw_peaks", "mean_ratio"}
+    assert set(ease_room["segmentation"]) == {"entropy", "raw_peaks", "mean_ratio", "fixed_interval"}
     entropy = ease_room["segmentation"]["entropy"]
     assert {"iou_positional", "iou_hungarian", "acc_positional", "acc_hungarian"} <= set(entropy)
     assert len(entropy["f1_strict_by_tolerance"]) == 14 and len(entropy["f1_relaxed_by_tolerance"]) == 31
@@ -46,10 +52,41 @@ def test_eval_writes_a_complete_report(tmp_path: Path) -> None:
     assert results["details"]["random"]["room"]["per_episode"][0]["seed"] == 0
     report = (out / "report.md").read_text()
     assert "Table II" in report and "Table I" in report and "| oracle_pid |" in report
-    for name in ("ar", "trajectories", "entropy", "keyframes"):
+    assert "| ease (fixed_interval) |" in report
+    for name in ("ar", "survival", "trajectories", "entropy", "keyframes"):
         assert f"({name}.png)" in report
         image = cv2.imread(str(out / f"{name}.png"))
         assert image is not None and image.shape[0] > 100 and image.shape[1] > 100, name
+
+
+def test_eval_reports_intervals_over_both_horizons(tmp_path: Path) -> None:
+    out = tmp_path / "eval"
+    result = ease_eval("--policies", "stop,oracle_pid", "--episodes", "2", "--frames", "60", "--workers", "2",
+                       "--out", str(out), "--json")
+    assert result.returncode == 0, result.stderr
+    printed = json.loads(result.stdout.strip().splitlines()[-1])
+    for policy in ("stop", "oracle_pid"):
+        row = printed["policies"][policy]["room"]
+        assert set(row) == HEADLINE and row["episodes"] == 2
+        for name in ("session", "advat"):
+            horizon = row[name]
+            assert set(horizon) == HORIZON and horizon["steps"] == 60  # shorter than 500: both the whole run
+            for figure in ("AR", "AL", "in_view"):
+                estimate = horizon[figure]
+                assert set(estimate) == {"mean", "std", "ci95"}
+                low, high = estimate["ci95"]
+                assert low <= estimate["mean"] <= high and estimate["std"] >= 0
+            kept = horizon["kept"]
+            assert set(kept) == {"share", "count", "ci95"} and kept["share"] == kept["count"] / 2
+            assert 0 <= kept["ci95"][0] <= kept["share"] <= kept["ci95"][1] <= 1
+    details = json.loads((out / "results.json").read_text())["details"]
+    survival = details["stop"]["room"]["horizons"]["session"]["survival"]
+    assert survival["step"][0] == 0 and survival["share"][0] == 1.0
+    episode = details["oracle_pid"]["room"]["per_episode"][0]
+    assert set(episode) == {"seed", "session", "advat"} and set(episode["session"]) == {
+        "AR", "AL", "lost", "kept", "in_view"}
+    report = (out / "report.md").read_text()
+    assert "whole session" in report and "Wilson" in report and "(survival.png)" in report
 
 
 def test_eval_explains_bad_requests(tmp_path: Path) -> None:

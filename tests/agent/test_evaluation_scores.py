@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 
 from ease_agent.evaluation.boundaries import RELAXED, match, mean_over
+from ease_agent.evaluation.results import DETECTORS, fixed_interval_boundaries
 from ease_agent.evaluation.segmentation import score, segments
 from ease_agent.evaluation.summaries import summary_score
 from ease_agent.perception.boundaries import DetectorConfig, detect
@@ -85,3 +86,15 @@ def test_offline_detection_names_frames_by_their_index() -> None:
     raw = detect(errors, DetectorConfig(kind="raw_peaks"))
     assert [b.frame for b in raw] == [60]
     assert all(b.frame >= 30 for b in detect(errors))
+
+
+def test_the_fixed_interval_baseline_cuts_as_many_equal_segments_as_the_truth_has() -> None:
+    assert fixed_interval_boundaries([50], 100) == [50]  # equal true segments: it is perfect
+    assert score(fixed_interval_boundaries([50], 100), [50], 100).iou == 1.0
+    assert fixed_interval_boundaries([10, 20], 100) == [33, 67]  # three segments of a third each
+    assert fixed_interval_boundaries([], 90) == [] and fixed_interval_boundaries([0, 90, 200], 90) == []
+    # Unequal true segments: it is no longer perfect, and a detector that finds them beats it.
+    fixed = score(fixed_interval_boundaries([10, 20], 100), [10, 20], 100)
+    assert fixed.iou < score([10, 20], [10, 20], 100).iou == 1.0
+    # Beside the paper's entropy detector, and raw-error peaks (the perception baseline).
+    assert DETECTORS[0] == "entropy" and {"raw_peaks", "fixed_interval"} <= set(DETECTORS)

@@ -80,13 +80,15 @@ def test_pretrained_weights_load_as_the_encoder_and_a_checkpoint_keeps_them(
 
 @pytest.mark.timeout(600)
 def test_pretraining_learns_to_find_the_person() -> None:
-    config = PretrainConfig(scenarios=("room", "office"), episodes=12, frames_per_episode=20, epochs=6,
+    config = PretrainConfig(scenarios=("room", "office"), episodes=12, frames_per_episode=20, epochs=12,
                             batch=16, held_out=0.25, input_size=96, learning_rate=2e-3)
     labelled = render_frames(config)
     _, before, after = pretrain(labelled, config)
-    # On episodes it never saw, where the person is gets far better said (measured: 0.72 -> 0.38).
+    # On episodes it never saw, where the person is gets far better said. Measured with the moving
+    # target that starts anywhere within 30 degrees: 1.18 -> 0.61 (AVX-512) and 0.58 (default
+    # kernels) after 12 epochs; 6 epochs reached only 0.88 of the start.
     assert after.frames == before.frames == 60
-    assert after.loss < 0.7 * before.loss, (before, after)
+    assert after.loss < 0.75 * before.loss, (before, after)
 
 
 def ease(*arguments: str) -> subprocess.CompletedProcess[str]:

@@ -137,7 +137,7 @@ def _checked(table: dict[str, Any], cls: type, where: str, skip: tuple[str, ...]
                                 f"known: {', '.join(sorted(known))}")
     values: dict[str, Any] = {}
     for key, value in table.items():
-        default = getattr(cls(), key) if cls is TargetMotion else known[key].default
+        default = known[key].default
         low, high = _LIMITS.get(key, (-math.inf, math.inf))
         if isinstance(default, tuple):
             got = _pair(value, ordered=key not in _SIZES)

@@ -94,8 +94,8 @@ class TwinWorld:
         # The first `similar_distractors` wear the target's clothes: a colour tracker's trap.
         similar = self.scenario.similar_distractors
         self.distractors = [
-            self._add_person(start=(*self._free_spot(0.5), self.rng.uniform(-3.2, 3.2)), walk_only=True,
-                             clothes=self.target.clothes if k < similar else None)
+            self._add_distractor(start=(*self._free_spot(0.5), self.rng.uniform(-3.2, 3.2)),
+                                 clothes=self.target.clothes if k < similar else None)
             for k in range(self.scenario.distractors)]
         self._build_clutter()
         self._light = self._draw_light()
@@ -177,12 +177,10 @@ class TwinWorld:
             script = tracking_script(rng, self.scenario.episode_seconds, start, self.bounds, motion)
         return Person(self.client, script, start, rng)
 
-    def _add_person(self, start: tuple[float, float, float], walk_only: bool = False,
-                    kinds: tuple[str, ...] | None = None, clothes: Clothes | None = None) -> Person:
-        if kinds is None:
-            kinds = ("walk", "walk", "turn_left", "turn_right") if walk_only else (
-                "walk", "walk", "turn_left", "turn_right", "stop", "wave", "crouch", "sit", "pick_up",
-                "put_down")
+    def _add_distractor(self, start: tuple[float, float, float], clothes: Clothes | None = None) -> Person:
+        """Another person, who only walks and turns (drawn from the world's generator, not the
+        target's)."""
+        kinds = ("walk", "walk", "turn_left", "turn_right")
         script = random_script(self.rng, self.scenario.episode_seconds, start, self.bounds, kinds=kinds)
         return Person(self.client, script, start, self.rng, clothes)
 

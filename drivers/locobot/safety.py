@@ -188,16 +188,12 @@ class BaseSafety:
     # -- output -----------------------------------------------------------------------------
 
     @property
-    def _estop(self) -> bool:
-        return self.estop.latched
-
-    @property
     def estop_latched(self) -> bool:
         return self.estop.latched
 
     def active_faults(self) -> list[str]:
         faults = []
-        if self._estop:
+        if self.estop.latched:
             faults.append(self.estop.describe())
         if self._hazard:
             faults.append(f"{self._hazard} detected: motion refused until it clears")
@@ -211,7 +207,7 @@ class BaseSafety:
 
     def output(self, now: float, dt: float) -> SafeOutput:
         """The velocity to send now, `dt` seconds after the previous output."""
-        if self._estop:
+        if self.estop.latched:
             return self._stop("emergency stop")
         if self._hazard:
             return self._stop(self._hazard)

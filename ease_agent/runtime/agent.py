@@ -202,12 +202,16 @@ class EaseAgent:
             self.counters.step_errors += 1
             if self.counters.step_errors <= 3 or self.counters.step_errors % 100 == 0:
                 log.exception("agent step failed (%d so far); commanding a stop", self.counters.step_errors)
-            self.commands.publish(VelocityCommand(linear_x=0.0, angular_z=0.0, source="ease_agent"))
+            self._publish_stop()
+
+    def _publish_stop(self) -> None:
+        """A stop straight to the base, past the command filter (whose state may be what failed)."""
+        self.commands.publish(VelocityCommand(linear_x=0.0, angular_z=0.0, source="ease_agent"))
 
     def close(self) -> AgentStatus:
         """Stop the base, say so, and finish the off-path work. Returns the final status."""
         for _ in range(3):  # more than once: a single sample can be lost with a congested link
-            self.commands.publish(VelocityCommand(linear_x=0.0, angular_z=0.0, source="ease_agent"))
+            self._publish_stop()
         final = self.status_message(AgentState.STOPPED)
         self.status.publish(final)
         if self.rerun is not None:

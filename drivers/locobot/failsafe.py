@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import time
 
-import can
-
 from drivers.locobot.config import (
     KOBUKI_UDEV_HINT,
     ArmConfig,
@@ -30,9 +28,7 @@ from drivers.locobot.config import (
     KobukiBaseConfig,
 )
 from drivers.locobot.robots import MODELS, bus_watchdog_units
-from firmware_bridge.links.can import CanConfig, CanLinkError, open_bus
 from firmware_bridge.links.serial import SerialConfig, SerialLink, SerialLinkError
-from firmware_bridge.protocols import cia402
 from firmware_bridge.protocols import kobuki as k
 from firmware_bridge.protocols.dynamixel.control_table import BUS_WATCHDOG_UNIT_S
 
@@ -80,7 +76,13 @@ def _describe_quick_stop(config: CanopenBaseConfig, answers: dict[int, str]) -> 
 
 def stop_canopen_base(config: CanopenBaseConfig) -> str:
     """Quick stop to both wheel drives, on a bus of the supervisor's own (the dead driver's
-    socket is gone; a CAN bus takes any number of them)."""
+    socket is gone; a CAN bus takes any number of them). python-can and canopen are imported
+    here, not with the module: every `ease` command loads this module (they took 70 ms of its 156)."""
+    import can
+
+    from firmware_bridge.links.can import CanConfig, CanLinkError, open_bus
+    from firmware_bridge.protocols import cia402
+
     try:
         bus = open_bus(CanConfig(config.interface, config.channel))
     except CanLinkError as exc:

@@ -1,8 +1,11 @@
-"""Training throughput in the twin, lock-step: environment steps per second with learning (the
-shipped checkpoints' settings: LSTM-QVal 64, batch 16, one update every 2 steps; the encoder in
-ONNX Runtime, as `ease train` runs it, and in torch for comparison), against the
-issue's 25 steps/s; and against the bare environment (physics + render for each step, random
-actions, no perception or learning) measured in the same run, which bounds what training can do.
+"""Training throughput in the twin: camera frames per second with learning, for the trainer as
+`ease train` runs it (two environments, each rendering and encoding in a spawned process of its
+own, overlapping the learner) against the same trainer in lock-step (one environment in the
+learner's process: the trainer's shape before), measured in the same run; against the issue's
+30 steps/s; and against the bare environment (physics + render a frame, random actions, no
+perception or learning). Beside them: the decision period (action repeat 4) and the paper's
+1024-unit LSTM-QVal, to show what each costs. The encoder is Lite0 (ImageNet) in ONNX Runtime,
+`ease train`'s default.
 
     .venv/bin/python benchmarks/bench_training.py [--quick] [--steps 400]
 
@@ -14,7 +17,9 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -27,7 +32,11 @@ from ease_agent.perception.pipeline import PerceptionConfig
 from ease_agent.training.trainer import Progress, TrainConfig, Trainer
 from sim_twin.registration import register_environments
 
-TARGET_STEPS_PER_S = 25.0
+TARGET_STEPS_PER_S = 30.0
+LITE0 = EncoderConfig(weights="imagenet", architecture="efficientnet_lite0", backend="onnxruntime")
+#: The DQN the rates are taken with (LSTM-QVal 256; the paper's 1024 is measured beside it).
+DQN = DqnConfig(hidden=256, batch=32, learning_rate=1e-4, gamma=0.99, target_sync_every=500,
+                replay_capacity=5_000, epsilon_decay_steps=1_000)
 
 
 def environment_rate(steps: int) -> float:
@@ -45,54 +54,75 @@ def environment_rate(steps: int) -> float:
     return rate
 
 
-def training_rates(stage_one: int, learning: int, backend: str) -> tuple[float, float, int]:
-    """Steps per second in stage one (predictor only) and with the TD loss, and the updates made."""
-    marks: dict[str, float] = {}
+@dataclass(frozen=True)
+class Rates:
+    stage_one: float  # frames/s, predictor only
+    learning: float  # frames/s with TD updates
+    decisions: float  # decisions/s with TD updates
+    updates: int
+
+
+def training_rates(stage_one: int, learning: int, **changes: Any) -> Rates:
+    """Frames per second in stage one (predictor only) and with the TD loss, after the start-up
+    (processes spawned, ONNX sessions built: the first frame is not timed)."""
+    marks: dict[str, tuple[float, int]] = {}
 
     def on_step(progress: Progress, _: dict[str, float]) -> None:
         if progress.step == 1:
-            marks["start"] = time.perf_counter()
+            marks["start"] = (time.perf_counter(), progress.decisions)
         elif progress.step == stage_one:
-            marks["stage_two"] = time.perf_counter()
+            marks["stage_two"] = (time.perf_counter(), progress.decisions)
 
-    shipped = DqnConfig(hidden=64, batch=16, learning_rate=1e-3, gamma=0.9, target_sync_every=25,
-                        epsilon_decay_steps=learning, replay_capacity=5_000)
     config = TrainConfig(variant="ease", steps=stage_one + learning, stage_one_steps=stage_one,
-                         update_every=2, checkpoint_every=10**9, calibration_frames=16, dqn=shipped,
-                         perception=PerceptionConfig(encoder=EncoderConfig(backend=backend)))
+                         update_every=4, checkpoint_every=10**9, dqn=DQN,
+                         perception=PerceptionConfig(encoder=LITE0))
+    config = replace(config, **changes)
     with tempfile.TemporaryDirectory() as folder:
         trainer = Trainer(config, Path(folder))
         try:
             trainer.run(on_step)
-            ended = time.perf_counter()
+            ended, decisions = time.perf_counter(), trainer.progress.decisions
             updates = trainer.learner.updates
         finally:
             trainer.close()
-    return ((stage_one - 1) / (marks["stage_two"] - marks["start"]), learning / (ended - marks["stage_two"]),
-            updates)
+    (started, _), (second, decided) = marks["start"], marks["stage_two"]
+    return Rates((stage_one - 1) / (second - started), learning / (ended - second),
+                 (decisions - decided) / (ended - second), updates)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--steps", type=int, default=400, help="steps with learning (after 100 without)")
+    parser.add_argument("--steps", type=int, default=400, help="frames with learning (after 100 without)")
     args = parser.parse_args()
+    torch.set_num_threads(1)  # the learner's core; the environments have their own
     learning = 60 if args.quick else args.steps
     stage_one = 30 if args.quick else 100
     bare = environment_rate(learning)
-    predictor_only, with_learning, updates = training_rates(stage_one, learning, "onnxruntime")
-    _, with_torch, _ = training_rates(stage_one, learning, "torch")
+    lock_step = training_rates(stage_one, learning, environments=1, environment_processes=False)
+    shipped = training_rates(stage_one, learning)
+    repeat = training_rates(stage_one, learning, action_repeat=4)
+    paper = training_rates(stage_one, learning, dqn=replace(DQN, hidden=1024))
     record = {
-        "training": figure(with_learning, TARGET_STEPS_PER_S,
-                           "environment steps/s with learning (baseline: the 25 steps/s target)", 1.0,
-                           higher_is_better=True, updates=updates, torch_threads=torch.get_num_threads(),
-                           encoder_backend="onnxruntime (ease train's default)"),
-        "training_onnxruntime_vs_torch": figure(
-            with_learning, with_torch, "steps/s with learning, ONNX Runtime encoder (baseline: torch)",
-            1.0, higher_is_better=True),
+        "training": figure(shipped.learning, TARGET_STEPS_PER_S,
+                           "frames/s with learning, 2 environment processes (baseline: the 30/s target)",
+                           1.0, higher_is_better=True, updates=shipped.updates, stage_one=shipped.stage_one,
+                           decisions_per_s=shipped.decisions),
+        "training_vs_lock_step": figure(
+            shipped.learning, lock_step.learning,
+            "frames/s with learning, 2 environment processes (baseline: 1 in the learner's process)",
+            1.0, higher_is_better=True, lock_step_stage_one=lock_step.stage_one),
+        "training_action_repeat_4": figure(
+            repeat.learning, shipped.learning, "frames/s with learning, deciding every 4th frame "
+            "(baseline: every frame)", None, higher_is_better=True, decisions_per_s=repeat.decisions),
+        "training_paper_sized_q_network": figure(
+            paper.learning, shipped.learning, "frames/s with learning, LSTM-QVal 1024 (baseline: 256)", None,
+            higher_is_better=True),
         "training_vs_environment": figure(
-            with_learning, bare, "environment steps/s with learning (baseline: the bare environment)", None,
-            higher_is_better=True, stage_one_steps_per_s=predictor_only),
+            shipped.learning, bare, "frames/s with learning (baseline: the bare environment in one process)",
+            None, higher_is_better=True),
+        "settings": {"dqn": asdict(DQN), "update_every_frames": 4, "encoder": asdict(LITE0),
+                     "learner_torch_threads": 1},
     }
     finish("training", record, quick=args.quick, torch=torch.__version__)
 

@@ -38,6 +38,9 @@ class AgentModel:
     network: LstmQNetwork
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
     info: dict[str, Any] = field(default_factory=dict)
+    #: Frames each decision is held for (the policy decides every this many frames; perception
+    #: runs on every one). Checkpoints from before it was stored decided every frame.
+    action_repeat: int = 1
 
 
 def batchnorm_buffers(perception: Perception) -> dict[str, torch.Tensor]:
@@ -78,6 +81,7 @@ def save(path: Path, model: AgentModel, compact: bool = False) -> None:
         "q_network": {"actions": network.head[-1].out_features, "hidden": network.lstm.hidden_size,
                       "state": _compact(network.state_dict(), compact)},
         "primitives": asdict(model.primitives),
+        "action_repeat": model.action_repeat,
         "tau": config.tau,
         "info": model.info,
     }
@@ -123,4 +127,5 @@ def load(path: Path, *, learn: bool = False, threads: int | None = None,
     network = LstmQNetwork(q["actions"], q["hidden"])
     network.load_state_dict(_widen(q["state"]))
     network.eval()
-    return AgentModel(perception, network, PrimitiveConfig(**payload["primitives"]), dict(payload["info"]))
+    return AgentModel(perception, network, PrimitiveConfig(**payload["primitives"]), dict(payload["info"]),
+                      action_repeat=int(payload.get("action_repeat", 1)))

@@ -49,7 +49,7 @@ SUITE: tuple[Benchmark, ...] = (
     Benchmark("bus", "bench_bus.py", "a camera frame through the project's bus against plain Zenoh"),
     Benchmark("twin", "bench_twin.py", "twin render and step rate against 30 fps"),
     Benchmark("perception", "bench_perception.py", "the perception step against the bare encoder"),
-    Benchmark("training", "bench_training.py", "training steps/s with learning, lock-step"),
+    Benchmark("training", "bench_training.py", "training frames/s with learning, environments in processes"),
     Benchmark("agent", "bench_agent.py", "the agent at frame rate with the twin rendering"),
     Benchmark("recorder", "bench_recorder.py", "recorder throughput against the live data rate",
               arguments=("--seconds", "120")),

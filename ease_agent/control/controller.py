@@ -38,12 +38,17 @@ class EaseController:
         self.perception = model.perception
         self.primitives = model.primitives.primitives()
         self.policy = QPolicy(model.network, np.random.default_rng(seed))
+        #: The policy decides every this many frames and its primitive is held in between, as
+        #: the checkpoint was trained; perception (and the search) still run on every frame.
+        self.action_repeat = model.action_repeat
         self.target: TargetFilter | None = None
+        self._held, self._frames = INDEX["stop"], 0
 
     def reset(self) -> None:
         """A new episode: forget the sequence, keep what was learnt."""
         self.perception.reset()
         self.policy.reset()
+        self._held, self._frames = INDEX["stop"], 0
         if self.target is not None:
             self.target.reset()
 
@@ -54,7 +59,10 @@ class EaseController:
             self.target = TargetFilter(width, height, self.config.target_filter)
         focus = result.attention
         self.target.update(focus.point if focus else None, focus.alpha if focus else None)
-        action = self.policy.act(result.features, result.alpha)
+        if self._frames % self.action_repeat == 0:
+            self._held = self.policy.act(result.features, result.alpha)
+        self._frames += 1
+        action = self._held
         searching = self.config.search_when_lost and self.target.lost
         if searching:
             action = INDEX["turn_left"] if self.target.point[0] < width / 2 else INDEX["turn_right"]

@@ -109,14 +109,14 @@ class UpdateStats:
 
 
 class DqnLearner:
-    def __init__(self, config: DqnConfig | None = None, device: str = "cpu") -> None:
+    def __init__(self, config: DqnConfig | None = None, device: str = "cpu", streams: int = 1) -> None:
         self.config = config or DqnConfig()
         self.device = torch.device(device)
         torch.manual_seed(self.config.seed)
         self.online = LstmQNetwork(self.config.actions, self.config.hidden).to(self.device)
         self.target = copy.deepcopy(self.online).requires_grad_(False)
         self.optimiser = adam(self.online.parameters(), self.config.learning_rate)
-        self.replay = SequenceReplay(self.config.replay_capacity)
+        self.replay = SequenceReplay(self.config.replay_capacity, streams=streams)
         self.rng = np.random.default_rng(self.config.seed)
         self.updates = 0
 

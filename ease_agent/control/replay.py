@@ -11,6 +11,9 @@ them (to warm the recurrent state up), learns from the next `unroll`, and uses t
 a successor. That is R2D2's "zero state + burn-in": storing the recurrent state instead would go
 stale as the network changes, and whole-episode sequences would cost 500 LSTM steps an update.
 
+Two training environments feed it at once; each writes a ring of its own, so that the entries
+of an episode stay consecutive.
+
 Features are kept as float16 (a 320 x 7 x 7 map is 31 KB; the paper's 50,000 entries 1.5 GB),
 allocated lazily by the operating system as the buffer fills.
 """
@@ -36,41 +39,53 @@ class SequenceBatch:
 
 
 class SequenceReplay:
-    def __init__(self, capacity: int = 50_000, feature_shape: tuple[int, int, int] = FEATURE_SHAPE) -> None:
-        if capacity < 2:
-            raise ValueError("the replay buffer needs room for at least two entries")
-        self.capacity = capacity
-        self.features = torch.empty((capacity, *feature_shape), dtype=torch.float16)
-        self.alpha = torch.empty((capacity, *feature_shape[1:]), dtype=torch.float32)
-        self.actions = torch.full((capacity,), NO_ACTION, dtype=torch.int64)
-        self.rewards = torch.zeros(capacity, dtype=torch.float32)
-        self.terminal = torch.zeros(capacity, dtype=torch.bool)
-        self.episode = np.full(capacity, -1, dtype=np.int64)
-        self.total = 0  # entries ever written; the newest is at (total - 1) % capacity
+    """`streams` rings of `capacity // streams` entries, one per environment that feeds it: a
+    window must be consecutive entries of one episode, and two environments' episodes arrive
+    interleaved, so each writes its own ring."""
+
+    def __init__(self, capacity: int = 50_000, feature_shape: tuple[int, int, int] = FEATURE_SHAPE,
+                 streams: int = 1) -> None:
+        if streams < 1 or capacity // streams < 2:
+            raise ValueError("the replay buffer needs room for at least two entries per stream")
+        self.streams, self.ring = streams, capacity // streams
+        self.capacity = self.ring * streams
+        self.features = torch.empty((self.capacity, *feature_shape), dtype=torch.float16)
+        self.alpha = torch.empty((self.capacity, *feature_shape[1:]), dtype=torch.float32)
+        self.actions = torch.full((self.capacity,), NO_ACTION, dtype=torch.int64)
+        self.rewards = torch.zeros(self.capacity, dtype=torch.float32)
+        self.terminal = torch.zeros(self.capacity, dtype=torch.bool)
+        self.episode = np.full(self.capacity, -1, dtype=np.int64)
+        #: Entries ever written per stream; a stream's newest is at its ring's (total - 1) % ring.
+        self.totals = [0] * streams
 
     def __len__(self) -> int:
-        return min(self.total, self.capacity)
+        return sum(min(total, self.ring) for total in self.totals)
 
     def add(self, features: torch.Tensor, alpha: torch.Tensor, action: int, reward: float, terminal: bool,
-            episode: int) -> None:
+            episode: int, stream: int = 0) -> None:
         """One observation and what followed it (`action` NO_ACTION for an episode's last)."""
-        slot = self.total % self.capacity
+        slot = stream * self.ring + self.totals[stream] % self.ring
         self.features[slot] = features
         self.alpha[slot] = alpha
         self.actions[slot] = action
         self.rewards[slot] = reward
         self.terminal[slot] = terminal
         self.episode[slot] = episode
-        self.total += 1
+        self.totals[stream] += 1
 
     def _windows(self, length: int) -> np.ndarray:
-        """Logical start indices of every stored window of `length` entries in one episode."""
-        first, last = self.total - len(self), self.total - length
-        if last < first:
-            return np.empty(0, dtype=np.int64)
-        starts = np.arange(first, last + 1)
-        same = self.episode[starts % self.capacity] == self.episode[(starts + length - 1) % self.capacity]
-        return starts[same]
+        """(stream, logical start) of every stored window of `length` entries in one episode."""
+        found = [np.empty((0, 2), dtype=np.int64)]
+        for stream, total in enumerate(self.totals):
+            first, last = total - min(total, self.ring), total - length
+            if last < first:
+                continue
+            starts = np.arange(first, last + 1)
+            base = stream * self.ring
+            ends = starts + length - 1
+            same = self.episode[base + starts % self.ring] == self.episode[base + ends % self.ring]
+            found.append(np.stack([np.full(int(same.sum()), stream), starts[same]], axis=1))
+        return np.concatenate(found)
 
     def can_sample(self, length: int) -> bool:
         return len(self._windows(length)) > 0
@@ -79,7 +94,9 @@ class SequenceReplay:
         windows = self._windows(length)
         if len(windows) == 0:
             raise ValueError(f"no stored episode has {length} consecutive entries yet")
-        starts = rng.choice(windows, size=batch, replace=len(windows) < batch)
-        index = torch.from_numpy((starts[None, :] + np.arange(length)[:, None]) % self.capacity)
+        chosen = windows[rng.choice(len(windows), size=batch, replace=len(windows) < batch)]
+        streams, starts = chosen[:, 0], chosen[:, 1]
+        logical = starts[None, :] + np.arange(length)[:, None]
+        index = torch.from_numpy(streams[None, :] * self.ring + logical % self.ring)
         return SequenceBatch(self.features[index].float(), self.alpha[index], self.actions[index],
                              self.rewards[index], self.terminal[index])

@@ -4,6 +4,7 @@ from the bus or from a recorded video alike."""
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -55,6 +56,15 @@ class Perception:
         self.summariser = Summariser()
         self.frame = -1
 
+    def stream(self) -> Perception:
+        """Perception of another stream of frames (a second training environment): the same
+        encoder and predictor weights, learning together, with its own sequence, boundary
+        detector and open segment."""
+        other = copy.copy(self)
+        other.predictor = self.predictor.stream()
+        other.reset()
+        return other
+
     def reset(self) -> None:
         """Start a new stream: forget the sequence, the detector's window and the open segment;
         keep what the models learnt."""
@@ -72,15 +82,24 @@ class Perception:
         return self.encoder.recalibrate_batchnorm(frames)
 
     def step(self, image: np.ndarray, stamp_ns: int = 0) -> PerceptionResult:
+        height, width = image.shape[:2]
+        return self.step_features(self.encoder.encode(image)[0], (width, height), image, stamp_ns)
+
+    def step_features(self, features: torch.Tensor, size: tuple[int, int], image: np.ndarray | None = None,
+                      stamp_ns: int = 0) -> PerceptionResult:
+        """The same for a frame already encoded elsewhere (a training environment's own process
+        runs the frozen encoder): `size` is the frame's (width, height), for u_t in pixels.
+        Without the image there are boundaries but no keyframes."""
         self.frame += 1
-        features = self.encoder.encode(image)[0]
         scored = self.predictor.step(features, learn=self.config.learn)
         if scored is None:
             return PerceptionResult(self.frame, features, None, None, None, None, None)
-        height, width = image.shape[:2]
+        width, height = size
         focus = attention(scored.cell_error, width, height, self.config.tau)
         boundary = self.detector.update(scored.total_error, self.frame)
-        keyframe = self.summariser.close_segment(boundary.frame) if boundary else None
-        self.summariser.observe(self.frame, stamp_ns, scored.total_error, image)
+        keyframe = None
+        if image is not None:
+            keyframe = self.summariser.close_segment(boundary.frame) if boundary else None
+            self.summariser.observe(self.frame, stamp_ns, scored.total_error, image)
         return PerceptionResult(self.frame, features, scored.total_error, scored.cell_error, focus, boundary,
                                 keyframe)

@@ -9,6 +9,7 @@ its own optimiser; the hidden state carries on, detached.
 
 from __future__ import annotations
 
+import copy
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -89,6 +90,15 @@ class EventPredictor:
             result = PredictionStep(squared.detach().sum(dim=0), float(loss.detach()))
         self._pending = (features, self._state)
         return result
+
+    def stream(self) -> EventPredictor:
+        """A predictor for another stream of frames (a second training environment): the same
+        model, optimiser and lock, so both learn into one set of weights, with a recurrent state
+        and update count of its own."""
+        other = copy.copy(self)
+        other.updates = 0
+        other.reset()
+        return other
 
     def reset(self) -> None:
         """Forget the sequence (a new episode), keep what was learnt."""

@@ -1,10 +1,17 @@
-"""Two-stage training in the twin's gymnasium environment, in lock-step.
+"""Two-stage training in the twin's gymnasium environments.
 
 Stage one (the first `stage_one_steps`) acts at random and trains only the LSTM-Event predictor
 (online, every frame, as it always does); from then on the DQN's TD loss trains the Q-network
 too, with epsilon decaying from the start of stage two. The reward is the chosen variant's:
 intrinsic (`ease`), intrinsic plus the twin's tracking reward (`hybrid`), or the tracking reward
 alone (`supervised`); episodes are scored by AD-VAT's rule whatever the variant.
+
+Steps are camera frames throughout (the run's length, stage one, epsilon's decay, the update
+period, checkpoints), so a run with `action_repeat` k makes a k-th of the decisions in the same
+frames. `environments` twin environments run at once, each in its own process with the frozen
+encoder (`feature_env.py`): while they render and encode the next frames the learner replays
+and learns. The predictor and the Q-network are one set of weights for all of them; each
+environment has its own recurrent states and episodes.
 
 Checkpoints: `agent.pt` (what `ease agent` and `ease sim` load) and `resume.pt` (the learner's
 and predictor's optimisers, counters and random states) every `checkpoint_every` steps and at
@@ -14,6 +21,7 @@ from its own new experience before it learns again.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import time
 from collections.abc import Callable
@@ -26,30 +34,40 @@ import numpy as np
 import torch
 
 from ease_agent import checkpoint
-from ease_agent.control.dqn import DqnConfig, DqnLearner, UpdateStats, epsilon
+from ease_agent.control.dqn import DqnConfig, DqnLearner, QPolicy, UpdateStats, epsilon
 from ease_agent.control.primitives import PrimitiveConfig
 from ease_agent.control.replay import NO_ACTION
 from ease_agent.control.reward import VARIANTS, reward
 from ease_agent.optim import load_optimiser_state
 from ease_agent.perception.pipeline import Perception, PerceptionConfig, PerceptionResult
-from sim_twin.registration import register_environments
+from ease_agent.training.feature_env import FeatureEnvSpec, InTurnVectorEnv, feature_envs
+from sim_twin.env import EaseTrackEnv
 
 log = logging.getLogger(__name__)
+#: Called after every frame with the progress and that frame's reward, focus, epsilon and L_E.
+OnStep = Callable[["Progress", dict[str, float]], None]
 
 
 @dataclass(frozen=True)
 class TrainConfig:
     variant: str = "ease"
     scenario: str = "room"
-    steps: int = 300_000
+    steps: int = 300_000  # camera frames
     stage_one_steps: int = 50_000
-    update_every: int = 4  # environment steps per learner update
+    update_every: int = 4  # frames per learner update
     checkpoint_every: int = 10_000
     calibration_frames: int = 64  # twin frames for the random encoder's batch-norm statistics
     seed: int = 0
     device: str = "cpu"
     width: int = 224
     height: int = 224
+    #: Frames each decision's primitive is held; perception still runs on every frame.
+    action_repeat: int = 1
+    #: Twin environments stepped together, each with its own episodes.
+    environments: int = 2
+    #: Each environment (and its encoder) in a spawned process of its own; False: all in this
+    #: one, in turn (for tests; it overlaps nothing).
+    environment_processes: bool = True
     dqn: DqnConfig = field(default_factory=DqnConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
@@ -61,65 +79,109 @@ class TrainConfig:
             raise ValueError(f"unknown variant {self.variant!r}; choose one of {', '.join(VARIANTS)}")
         if not 0 <= self.stage_one_steps <= self.steps:
             raise ValueError("stage one must fit within the run: 0 <= stage_one_steps <= steps")
+        if self.action_repeat < 1 or self.environments < 1 or self.update_every < 1:
+            raise ValueError("action_repeat, environments and update_every must be at least 1")
 
 
 @dataclass
 class Progress:
-    step: int = 0
+    step: int = 0  # frames
     episode: int = 0
     episode_scores: list[tuple[float, int]] = field(default_factory=list)  # (AR, AL) per finished episode
     last_update: UpdateStats | None = None
     seconds: float = 0.0
+    decisions: int = 0
 
     def recent_ar(self, n: int = 10) -> float | None:
         scores = self.episode_scores[-n:]
         return sum(s[0] for s in scores) / len(scores) if scores else None
 
 
+@dataclass
+class Stream:
+    """One environment's side of the learner: its perception and policy states, the decision in
+    flight and the episode so far."""
+
+    index: int  # the environment's, and its ring in the replay
+    perception: Perception
+    policy: QPolicy
+    result: PerceptionResult | None = None  # the latest frame's
+    action: int = NO_ACTION  # the decision in flight, taken on `decided`
+    decided: PerceptionResult | None = None
+    episode: int = -1  # the replay's episode id
+    tracking: float = 0.0  # AR so far
+    frames: int = 0  # AL so far
+    restarting: bool = False  # the episode ended: the environment resets at the next step
+
+
 class Trainer:
     def __init__(self, config: TrainConfig, out: Path) -> None:
         self.config, self.out = config, out
-        register_environments()
-        self.env = gym.make(f"EaseTrack-{config.scenario.capitalize()}-v0", width=config.width,
-                            height=config.height, primitives=config.primitives.primitives(),
-                            **config.env_options).unwrapped
         torch.manual_seed(config.seed)
         self.perception = Perception(config.perception)
-        self.learner = DqnLearner(config.dqn, config.device)
+        self.learner = DqnLearner(config.dqn, config.device, streams=config.environments)
         self.policy = self.learner.policy()
+        self.streams = [Stream(0, self.perception, self.policy)] + [
+            Stream(index, self.perception.stream(), self.learner.policy())
+            for index in range(1, config.environments)]
         self.progress = Progress()
+        self.envs: gym.vector.AsyncVectorEnv | InTurnVectorEnv | None = None
         self._calibrated = False
+        self._episode_ids = itertools.count()
+        self._frames_to_update = 0
+        self._saved_at = 0
 
     # -- state ------------------------------------------------------------------------------
+
+    def tracking_env(self) -> gym.Env:
+        c = self.config
+        return EaseTrackEnv(c.scenario, width=c.width, height=c.height, primitives=c.primitives.primitives(),
+                            **c.env_options)
 
     def calibrate(self) -> int:
         """Batch-norm statistics for a random encoder, from frames of random episodes."""
         if self.config.perception.encoder.weights != "random" or self.config.calibration_frames <= 0:
             return 0
         frames, rng = [], np.random.default_rng(self.config.seed + 1)
-        frame, _ = self.env.reset(seed=self.config.seed + 1)
-        while len(frames) < self.config.calibration_frames:
-            frames.append(frame)
-            frame, _, terminated, truncated, _ = self.env.step(int(rng.integers(0, self.env.action_space.n)))
-            if terminated or truncated:
-                frame, _ = self.env.reset()
+        env = self.tracking_env()
+        try:
+            frame, _ = env.reset(seed=self.config.seed + 1)
+            while len(frames) < self.config.calibration_frames:
+                frames.append(frame)
+                frame, _, terminated, truncated, _ = env.step(int(rng.integers(0, env.action_space.n)))
+                if terminated or truncated:
+                    frame, _ = env.reset()
+        finally:
+            env.close()
         self._calibrated = True
         return self.perception.calibrate(frames)
 
+    def environment_spec(self) -> FeatureEnvSpec:
+        """What each environment builds: the scenario, and this learner's encoder as it is now."""
+        c = self.config
+        state = {k: v.detach().cpu().clone() for k, v in self.perception.encoder.net.state_dict().items()}
+        return FeatureEnvSpec(encoder=c.perception.encoder, encoder_state=state, scenario=c.scenario,
+                              width=c.width, height=c.height, primitives=c.primitives, repeat=c.action_repeat,
+                              own_process=c.environment_processes, env_options=c.env_options)
+
     def save(self) -> Path:
-        info = {"variant": self.config.variant, "scenario": self.config.scenario, "steps": self.progress.step,
-                "stage_one_steps": self.config.stage_one_steps, "seconds": round(self.progress.seconds, 1),
-                "episodes": len(self.progress.episode_scores), "seed": self.config.seed,
-                "recent_AR": self.progress.recent_ar()}
-        model = checkpoint.AgentModel(self.perception, self.learner.online, self.config.primitives, info)
+        c = self.config
+        info = {"variant": c.variant, "scenario": c.scenario, "steps": self.progress.step,
+                "stage_one_steps": c.stage_one_steps, "seconds": round(self.progress.seconds, 1),
+                "episodes": len(self.progress.episode_scores), "seed": c.seed,
+                "recent_AR": self.progress.recent_ar(), "action_repeat": c.action_repeat,
+                "environments": c.environments}
+        model = checkpoint.AgentModel(self.perception, self.learner.online, c.primitives, info,
+                                      action_repeat=c.action_repeat)
         checkpoint.save(self.out / "agent.pt", model, compact=True)
         torch.save({"learner": self.learner.state_dict(),
                     "predictor": self.perception.predictor.model.state_dict(),
                     "predictor_optimiser": self.perception.predictor.optimiser.state_dict(),
                     "encoder_batchnorm": checkpoint.batchnorm_buffers(self.perception),
                     "progress": asdict(self.progress) | {"last_update": None},
-                    "config": {"variant": self.config.variant, "scenario": self.config.scenario},
+                    "config": {"variant": c.variant, "scenario": c.scenario},
                     "rng": self.learner.rng.bit_generator.state}, self.out / "resume.pt")
+        self._saved_at = self.progress.step
         return self.out / "agent.pt"
 
     def resume(self) -> None:
@@ -134,74 +196,124 @@ class Trainer:
         self.perception.predictor.model.load_state_dict(state["predictor"])
         load_optimiser_state(self.perception.predictor.optimiser, state["predictor_optimiser"])
         self.perception.encoder.net.load_state_dict(state["encoder_batchnorm"], strict=False)
+        self.perception.encoder.weights_changed()
         progress = state["progress"]
         self.progress = Progress(progress["step"], progress["episode"],
-                                 [tuple(s) for s in progress["episode_scores"]], None, progress["seconds"])
+                                 [tuple(s) for s in progress["episode_scores"]], None, progress["seconds"],
+                                 progress.get("decisions", 0))
         self.learner.rng.bit_generator.state = state["rng"]
+        self._saved_at = self.progress.step
         self._calibrated = True
 
     # -- the loop ---------------------------------------------------------------------------
-
-    def _observe(self, frame: np.ndarray) -> tuple[PerceptionResult, torch.Tensor]:
-        result = self.perception.step(frame)
-        return result, result.alpha
 
     def _focus(self, result: PerceptionResult) -> tuple[float, float]:
         """u_t; the image centre while perception has none yet (no intrinsic reward or penalty)."""
         c = self.config
         return result.attention.point if result.attention is not None else (c.width / 2, c.height / 2)
 
-    def _reward(self, result: PerceptionResult, tracking_reward: float) -> float:
+    def _perceive(self, stream: Stream, features: np.ndarray) -> PerceptionResult:
+        size = (self.config.width, self.config.height)
+        return stream.perception.step_features(torch.from_numpy(features), size)
+
+    def _begin(self, stream: Stream, features: np.ndarray) -> None:
+        stream.perception.reset()
+        stream.policy.reset()
+        stream.result = self._perceive(stream, features)
+        stream.episode = next(self._episode_ids)
+        stream.tracking, stream.frames, stream.restarting = 0.0, 0, False
+
+    def _decide(self, stream: Stream) -> int:
+        """The stream's next action (ignored by an environment that is restarting)."""
+        if stream.restarting or stream.result is None:
+            return 0
+        into_td = self.progress.step - self.config.stage_one_steps
+        result = stream.result
+        explore = epsilon(self.config.dqn, into_td)
+        stream.action = stream.policy.act(result.features, result.alpha, explore=explore)
+        stream.decided = result
+        self.progress.decisions += 1
+        return stream.action
+
+    def _take(self, stream: Stream, features: np.ndarray, frames: int, tracking: np.ndarray,
+              terminated: bool, truncated: bool, on_step: OnStep | None) -> int:
+        """What one environment's step brought: perceive each frame, store the decision with its
+        summed reward; returns the frames it ran."""
+        if stream.restarting:  # this step was the reset
+            self._begin(stream, features[0])
+            return 0
+        c, total = self.config, 0.0
+        # The run ends at exactly `steps` frames: another environment's may be the last ones.
+        frames = min(frames, c.steps - self.progress.step)
+        if frames == 0:
+            return 0
+        for index in range(frames):
+            result = self._perceive(stream, features[index])
+            frame_tracking = float(tracking[index])
+            r = reward(c.variant, self._focus(result), c.width, c.height, tracking_reward=frame_tracking)
+            total += r
+            self.progress.step += 1
+            if on_step is not None:
+                focus_x, focus_y = self._focus(result)
+                on_step(self.progress, {
+                    "reward": r, "tracking": frame_tracking, "focus_x": focus_x, "focus_y": focus_y,
+                    "epsilon": epsilon(c.dqn, self.progress.step - c.stage_one_steps),
+                    "error": result.error or 0.0})
+        stream.result = result
+        stream.tracking += float(tracking[:frames].sum())
+        stream.frames += frames
+        decided = stream.decided
+        assert decided is not None
+        replay = self.learner.replay
+        ring, episode = stream.index, stream.episode
+        replay.add(decided.features, decided.alpha, stream.action, total, terminated, episode, ring)
+        if terminated or truncated:
+            replay.add(result.features, result.alpha, NO_ACTION, 0.0, False, episode, ring)
+            self.progress.episode_scores.append((stream.tracking, stream.frames))
+            self.progress.episode += 1
+            stream.restarting = True
+        return frames
+
+    def _learn(self) -> None:
+        """The TD updates due (one per `update_every` frames of the TD stage)."""
         c = self.config
-        return reward(c.variant, self._focus(result), c.width, c.height, tracking_reward=tracking_reward)
+        while self._frames_to_update >= c.update_every:
+            self._frames_to_update -= c.update_every
+            if self.learner.ready():
+                self.progress.last_update = self.learner.update()
 
-    def _start_episode(self, seed: int | None) -> tuple[PerceptionResult, torch.Tensor]:
-        frame, _ = self.env.reset(seed=seed)
-        self.perception.reset()
-        self.policy.reset()
-        return self._observe(frame)
-
-    def run(self, on_step: Callable[[Progress, dict[str, float]], None] | None = None) -> Path:
+    def run(self, on_step: OnStep | None = None) -> Path:
         c = self.config
         if not self._calibrated:
             self.calibrate()
+        if self.envs is None:
+            self.envs = feature_envs(self.environment_spec(), c.environments, c.environment_processes)
         first_seed = c.seed + 1000 * (self.progress.episode + 1)
-        result, alpha = self._start_episode(first_seed)
-        episode_return = episode_tracking = 0.0
-        episode_length = 0
+        observations, _ = self.envs.reset(seed=[first_seed + index for index in range(c.environments)])
+        for index, stream in enumerate(self.streams):
+            self._begin(stream, observations[index][0])
         started = time.monotonic() - self.progress.seconds
         while self.progress.step < c.steps:
-            into_td = self.progress.step - c.stage_one_steps
-            action = self.policy.act(result.features, alpha, explore=epsilon(c.dqn, into_td))
-            frame, tracking, terminated, truncated, _ = self.env.step(action)
-            next_result, next_alpha = self._observe(frame)
-            r = self._reward(next_result, tracking)
-            self.learner.replay.add(result.features, alpha, action, r, terminated, self.progress.episode)
-            episode_return += r
-            episode_tracking += tracking
-            episode_length += 1
-            self.progress.step += 1
-            if terminated or truncated:
-                self.learner.replay.add(next_result.features, next_alpha, NO_ACTION, 0.0, False,
-                                        self.progress.episode)
-                self.progress.episode_scores.append((episode_tracking, episode_length))
-                self.progress.episode += 1
-                episode_return = episode_tracking = 0.0
-                episode_length = 0
-                result, alpha = self._start_episode(None)
-            else:
-                result, alpha = next_result, next_alpha
-            if into_td >= 0 and self.progress.step % c.update_every == 0 and self.learner.ready():
-                self.progress.last_update = self.learner.update()
+            self.envs.step_async(np.array([self._decide(stream) for stream in self.streams]))
+            self._learn()  # while the environments render and encode
+            observations, _, terminated, truncated, info = self.envs.step_wait()
+            for index, stream in enumerate(self.streams):
+                ended = bool(terminated[index]), bool(truncated[index])
+                ran = self._take(stream, observations[index], int(info["frames"][index]),
+                                 info["rewards"][index], *ended, on_step)
+                if self.progress.step > c.stage_one_steps:
+                    self._frames_to_update += min(ran, self.progress.step - c.stage_one_steps)
             self.progress.seconds = time.monotonic() - started
-            if self.progress.step % c.checkpoint_every == 0:
+            if self.progress.step - self._saved_at >= c.checkpoint_every:
                 self.save()
-            if on_step is not None:
-                focus_x, focus_y = self._focus(next_result)
-                on_step(self.progress, {
-                    "reward": r, "tracking": tracking, "focus_x": focus_x, "focus_y": focus_y,
-                    "epsilon": epsilon(c.dqn, into_td + 1), "error": next_result.error or 0.0})
         return self.save()
 
     def close(self) -> None:
-        self.env.close()
+        if self.envs is not None:
+            # The environment processes hold nothing worth waiting for (an interrupted run's
+            # state is in the learner): they are ended, not asked to finish a step.
+            if isinstance(self.envs, gym.vector.AsyncVectorEnv):
+                self.envs.close(terminate=True)
+            else:
+                self.envs.close()
+            self.envs = None

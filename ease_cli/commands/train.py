@@ -56,7 +56,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="steps over which epsilon falls to 0.02, from the start of stage two")
     parser.add_argument("--update-every", type=int, default=4, help="environment steps per learner update")
     parser.add_argument("--replay", type=int, default=50_000, help="replay buffer size")
-    parser.add_argument("--threads", type=int, help="torch CPU threads")
+    parser.add_argument("--threads", type=int, help="torch CPU threads (of the learner)")
+    parser.add_argument("--environments", type=int,
+                        help="twin environments at once, each rendering and encoding in its own process "
+                             "(default: TrainConfig's, 2)")
+    parser.add_argument("--in-process", action="store_true",
+                        help="run the environments in this process, one after the other (slower)")
+    parser.add_argument("--action-repeat", type=int, metavar="K",
+                        help="frames each decision's primitive is held; perception runs on every frame "
+                             "(default: TrainConfig's)")
     parser.add_argument("--encoder-backend", choices=("onnxruntime", "torch"), default="onnxruntime",
                         help="run the frozen encoder with ONNX Runtime (default, faster on CPU) or torch")
     parser.add_argument("--encoder", default="imagenet", metavar="imagenet|random|FILE",
@@ -87,6 +95,11 @@ def _env_options(args: argparse.Namespace) -> dict[str, object]:
     if args.target_heading:
         options["target_heading"] = args.target_heading
     return options
+
+
+def _given(args: argparse.Namespace, *names: str) -> dict[str, object]:
+    """The options the user gave, by TrainConfig field name (the rest keep the config's defaults)."""
+    return {name: getattr(args, name) for name in names if getattr(args, name) is not None}
 
 
 def _encoder(choice: str, backend: str) -> EncoderConfig:
@@ -124,6 +137,7 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
             variant=args.variant, scenario=args.scenario, steps=args.steps, stage_one_steps=args.stage_one,
             update_every=args.update_every, checkpoint_every=args.checkpoint_every, seed=args.seed,
             device=args.device, env_options=_env_options(args), perception=PerceptionConfig(encoder=encoder),
+            environment_processes=not args.in_process, **_given(args, "environments", "action_repeat"),
             dqn=DqnConfig(hidden=args.hidden, learning_rate=args.learning_rate, gamma=args.gamma,
                           batch=args.batch, target_sync_every=args.target_sync, n_step=args.n_step,
                           epsilon_decay_steps=args.epsilon_decay, replay_capacity=args.replay,

@@ -78,7 +78,8 @@ def test_hybrid_and_supervised_rewards_take_the_twins_tracking_reward(tmp_path) 
     seen: dict[str, list[dict[str, float]]] = {}
     for variant in ("hybrid", "supervised"):
         trainer = Trainer(TrainConfig(variant=variant, steps=6, stage_one_steps=6, calibration_frames=0,
-                                      checkpoint_every=10**9, dqn=DqnConfig(hidden=16, replay_capacity=64)),
+                                      checkpoint_every=10**9, dqn=DqnConfig(hidden=16, replay_capacity=64),
+                                      environments=1, environment_processes=False),
                           tmp_path / variant)
         try:
             trainer.run(lambda progress, metrics, v=variant: seen.setdefault(v, []).append(dict(metrics)))

@@ -49,7 +49,7 @@ EVALUATION_EPISODES = (97, 98, 99)
 def small_task(out: Path, seed: int = 0) -> Trainer:
     config = TrainConfig(
         variant="supervised", steps=500, stage_one_steps=100, update_every=1, checkpoint_every=10**9,
-        calibration_frames=32, seed=seed,
+        calibration_frames=32, seed=seed, environments=1, environment_processes=False,
         # ONNX Runtime runs the frozen encoder, as `ease train` does: 1.8x torch's pass.
         perception=PerceptionConfig(encoder=EncoderConfig(backend="onnxruntime")),
         dqn=DqnConfig(hidden=64, replay_capacity=5000, batch=16, learning_rate=1e-3, gamma=0.9, burn_in=2,
@@ -64,14 +64,22 @@ Choose = Callable[[PerceptionResult, object], int]
 
 
 def play(trainer: Trainer, choose: Choose, seed: int) -> tuple[float, float]:
-    """One episode; (share of leftward actions, |bearing| at the end in degrees)."""
-    result, alpha = trainer._start_episode(seed)
-    leftwards, info = 0, {}
-    for _ in range(EPISODE):
-        action = choose(result, alpha)
-        leftwards += action in LEFTWARDS
-        frame, _, _, _, info = trainer.env.step(action)
-        result, alpha = trainer._observe(frame)
+    """One episode, perceived by the trainer's perception (still learning, as in training);
+    (share of leftward actions, |bearing| at the end in degrees)."""
+    env = trainer.tracking_env()
+    try:
+        frame, _ = env.reset(seed=seed)
+        trainer.perception.reset()
+        trainer.policy.reset()
+        result = trainer.perception.step(frame)
+        leftwards, info = 0, {}
+        for _ in range(EPISODE):
+            action = choose(result, result.alpha)
+            leftwards += action in LEFTWARDS
+            frame, _, _, _, info = env.step(action)
+            result = trainer.perception.step(frame)
+    finally:
+        env.close()
     return leftwards / EPISODE, abs(math.degrees(info["bearing"]))
 
 

@@ -51,6 +51,29 @@ def test_the_ring_overwrites_the_oldest_and_never_samples_across_the_write_head(
         replay.sample(1, 30, np.random.default_rng())
 
 
+def test_two_interleaved_streams_give_windows_of_one_episode_each() -> None:
+    """Two training environments add their steps in turn; each writes a ring of its own, so a
+    window is never a mixture (one ring would hold A, B, A, B, ... and pass the ends' check)."""
+    replay = SequenceReplay(capacity=40, streams=2)
+    alpha = torch.full((7, 7), 1 / 49)
+    for step in range(30):  # 30 steps each: both rings (20 entries) wrap
+        for stream, episode in ((0, 7), (1, 8)):
+            features = torch.full(SHAPE, float(episode))
+            replay.add(features, alpha, step % 7, float(step), False, episode, stream)
+    assert len(replay) == 40
+    seen = set()
+    for seed in range(10):
+        batch = replay.sample(16, 6, np.random.default_rng(seed))
+        episodes = batch.features[:, :, 0, 0, 0]
+        assert torch.all(episodes == episodes[0])
+        assert torch.all(batch.rewards[1:] - batch.rewards[:-1] == 1)  # consecutive steps
+        assert torch.all(batch.rewards >= 10)  # the oldest 10 of each stream were overwritten
+        seen |= set(episodes[0].tolist())
+    assert seen == {7.0, 8.0}
+    with pytest.raises(ValueError, match="two entries per stream"):
+        SequenceReplay(capacity=3, streams=2)
+
+
 def test_epsilon_is_random_in_stage_one_then_decays_to_its_floor() -> None:
     config = DqnConfig(epsilon_decay_steps=1000)
     assert epsilon(config, -5) == 1.0 == epsilon(config, 0)

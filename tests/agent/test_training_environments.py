@@ -1,0 +1,159 @@
+"""The training environments: the frozen encoder beside the twin, in spawned processes; each
+decision held for `action_repeat` frames with perception on every one; several environments
+feeding one learner."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from ease_agent import checkpoint
+from ease_agent.control.controller import EaseController
+from ease_agent.control.dqn import DqnConfig
+from ease_agent.control.replay import NO_ACTION
+from ease_agent.perception.encoder import EncoderConfig, FeatureEncoder
+from ease_agent.perception.pipeline import Perception, PerceptionConfig
+from ease_agent.training.feature_env import FeatureEnvSpec, feature_envs, make_feature_env
+from ease_agent.training.trainer import TrainConfig, Trainer
+from sim_twin.env import EaseTrackEnv
+
+ENCODER = EncoderConfig(backend="onnxruntime")  # a seeded random B0, as ONNX Runtime runs it
+
+
+@pytest.fixture(scope="module")
+def calibrated() -> Perception:
+    """A random encoder whose batch-norm statistics were re-estimated on twin frames: they must
+    reach the environments, or their features are another network's."""
+    perception = Perception(PerceptionConfig(encoder=ENCODER))
+    env = EaseTrackEnv("room")
+    frames = [env.reset(seed=3)[0]] + [env.step(3)[0] for _ in range(15)]
+    env.close()
+    perception.calibrate(frames)
+    return perception
+
+
+def spec_of(perception: Perception, **changes: object) -> FeatureEnvSpec:
+    spec = FeatureEnvSpec(encoder=ENCODER, encoder_state=perception.encoder.net.state_dict(), repeat=3,
+                          env_options={"max_steps": 5})
+    return replace(spec, **changes)  # type: ignore[arg-type]
+
+
+def test_each_frame_is_encoded_by_the_learners_encoder_and_a_step_holds_the_action(calibrated) -> None:  # type: ignore[no-untyped-def]
+    wrapped = make_feature_env(spec_of(calibrated))
+    plain = EaseTrackEnv("room", max_steps=5)
+    try:
+        features, info = wrapped.reset(seed=11)
+        frame, _ = plain.reset(seed=11)
+        expected = calibrated.encoder.encode(frame)[0].numpy()
+        np.testing.assert_allclose(features[0], expected, rtol=1e-4, atol=1e-4)
+        assert info["frames"] == 1 and not features[1:].any()
+        fresh = FeatureEncoder(ENCODER).encode(frame)[0].numpy()  # the statistics before calibration
+        assert not np.allclose(features[0], fresh, atol=1e-2)
+
+        features, total, terminated, truncated, info = wrapped.step(3)
+        rewards = []
+        for index in range(3):  # the same primitive for each of the three frames
+            frame, reward, *_ = plain.step(3)
+            rewards.append(reward)
+            expected = calibrated.encoder.encode(frame)[0].numpy()
+            np.testing.assert_allclose(features[index], expected, rtol=1e-4, atol=1e-4)
+        assert info["frames"] == 3 and not (terminated or truncated)
+        np.testing.assert_allclose(info["rewards"], rewards, rtol=1e-6)
+        assert total == pytest.approx(sum(rewards))
+        # Two frames are left of the five: the step ends with the episode, the rest is empty.
+        features, _, _, truncated, info = wrapped.step(3)
+        assert truncated and info["frames"] == 2 and features[:2].any() and not features[2].any()
+    finally:
+        wrapped.close()
+        plain.close()
+
+
+@pytest.mark.timeout(300)
+def test_environments_in_spawned_processes_give_what_this_process_gives(calibrated) -> None:  # type: ignore[no-untyped-def]
+    spec = spec_of(calibrated)
+    runs = []
+    for processes in (True, False):
+        envs = feature_envs(replace(spec, own_process=processes), 2, processes=processes)
+        try:
+            features, _ = envs.reset(seed=[5, 6])
+            steps = [(features, np.ones(2, int))]
+            for actions in ([0, 3], [4, 2], [1, 1], [3, 4]):
+                features, rewards, terminated, truncated, info = envs.step(np.array(actions))
+                steps.append((features, info["frames"]))
+            runs.append(steps)
+        finally:
+            envs.close()
+    spawned, here = runs
+    for (features_a, frames_a), (features_b, frames_b) in zip(spawned, here, strict=True):
+        np.testing.assert_allclose(features_a, features_b, rtol=1e-4, atol=1e-4)
+        assert list(frames_a) == list(frames_b)
+    # 3 frames, the last 2 of 5 (the episode ends), then the restart (1 frame), then 3 again.
+    assert [list(frames) for _, frames in here[1:]] == [[3, 3], [2, 2], [1, 1], [3, 3]]
+    assert not np.allclose(here[1][0][0], here[1][0][1])  # two seeds, two episodes
+
+
+def small_config(**changes: object) -> TrainConfig:
+    config = TrainConfig(variant="supervised", steps=40, stage_one_steps=10, update_every=2,
+                         checkpoint_every=10**9, calibration_frames=0, environments=1,
+                         environment_processes=False, action_repeat=2,
+                         perception=PerceptionConfig(encoder=ENCODER),
+                         dqn=DqnConfig(hidden=16, batch=4, replay_capacity=400, burn_in=1, unroll=2),
+                         env_options={"max_steps": 12})
+    return replace(config, **changes)  # type: ignore[arg-type]
+
+
+def test_a_decision_is_stored_once_with_the_rewards_of_the_frames_it_was_held_for(tmp_path: Path) -> None:
+    frame_rewards: list[float] = []
+    trainer = Trainer(small_config(), tmp_path)
+    try:
+        trainer.run(lambda progress, metrics: frame_rewards.append(metrics["tracking"]))
+        replay = trainer.learner.replay
+        stored = len(replay)
+        actions = replay.actions[:stored]
+        rewards = replay.rewards[:stored].tolist()
+    finally:
+        trainer.close()
+    assert trainer.progress.step == 40 == len(frame_rewards)
+    assert trainer.progress.decisions == 20
+    # Episodes of 12 frames: 6 decisions each, then the final observation (no action).
+    assert [score[1] for score in trainer.progress.episode_scores] == [12, 12, 12]
+    assert stored == 3 * 7 + 2 and (actions == NO_ACTION).sum() == 3
+    decisions = [r for r, a in zip(rewards, actions.tolist(), strict=True) if a != NO_ACTION]
+    pairs = [frame_rewards[i] + frame_rewards[i + 1] for i in range(0, 40, 2)]
+    np.testing.assert_allclose(decisions, pairs[:len(decisions)], rtol=1e-5, atol=1e-6)
+    assert trainer.learner.updates > 0
+    # The checkpoint carries the repeat, and the agent built from it holds each action as long.
+    model = checkpoint.load(tmp_path / "agent.pt", backend="onnxruntime")
+    assert model.action_repeat == 2 and model.info["action_repeat"] == 2
+    controller = EaseController(model)
+    calls = []
+    act = controller.policy.act
+    controller.policy.act = lambda *a, **k: calls.append(1) or act(*a, **k)  # type: ignore[method-assign]
+    env = EaseTrackEnv("room")
+    frame, _ = env.reset(seed=1)
+    for _ in range(6):
+        frame = env.step(controller.decide(frame).action)[0]
+    env.close()
+    assert len(calls) == 3
+
+
+def test_two_environments_feed_one_learner_with_episodes_of_their_own(tmp_path: Path) -> None:
+    trainer = Trainer(small_config(environments=2, action_repeat=1, steps=60), tmp_path)
+    try:
+        trainer.run()
+        replay = trainer.learner.replay
+        assert replay.totals[0] > 0 and replay.totals[1] > 0
+        rings = [set(replay.episode[ring * replay.ring:ring * replay.ring + replay.totals[ring]].tolist())
+                 for ring in (0, 1)]
+        weights = trainer.streams[1].perception.predictor.model
+    finally:
+        trainer.close()
+    assert not rings[0] & rings[1]  # an episode is one environment's
+    assert trainer.progress.step == 60 and trainer.progress.episode == 4  # 12-frame episodes, 2 at a time
+    assert weights is trainer.perception.predictor.model  # one predictor learns from both
+    assert all(stream.perception.predictor.updates > 0 for stream in trainer.streams)
+    assert torch.equal(torch.tensor(sorted(rings[0] | rings[1])), torch.arange(len(rings[0] | rings[1])))

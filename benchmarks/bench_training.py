@@ -3,9 +3,9 @@
 own, overlapping the learner) against the same trainer in lock-step (one environment in the
 learner's process: the trainer's shape before), measured in the same run; against the issue's
 30 steps/s; and against the bare environment (physics + render a frame, random actions, no
-perception or learning). Beside them: the decision period (action repeat 4) and the paper's
-1024-unit LSTM-QVal, to show what each costs. The encoder is Lite0 (ImageNet) in ONNX Runtime,
-`ease train`'s default.
+perception or learning). Beside them: the decision period (action repeat 4, with an update every
+4 or every 16 frames) and the paper's 1024-unit LSTM-QVal, to show what each costs. The encoder
+is Lite0 (ImageNet) in ONNX Runtime, `ease train`'s default.
 
     .venv/bin/python benchmarks/bench_training.py [--quick] [--steps 400]
 
@@ -102,6 +102,8 @@ def main() -> None:
     lock_step = training_rates(stage_one, learning, environments=1, environment_processes=False)
     shipped = training_rates(stage_one, learning)
     repeat = training_rates(stage_one, learning, action_repeat=4)
+    # DQN's Atari setting: a decision every 4 frames, an update every 4 decisions.
+    atari = training_rates(stage_one, learning, action_repeat=4, update_every=16)
     paper = training_rates(stage_one, learning, dqn=replace(DQN, hidden=1024))
     record = {
         "training": figure(shipped.learning, TARGET_STEPS_PER_S,
@@ -115,6 +117,10 @@ def main() -> None:
         "training_action_repeat_4": figure(
             repeat.learning, shipped.learning, "frames/s with learning, deciding every 4th frame "
             "(baseline: every frame)", None, higher_is_better=True, decisions_per_s=repeat.decisions),
+        "training_action_repeat_4_update_every_16": figure(
+            atari.learning, shipped.learning, "frames/s with learning, deciding every 4th frame and "
+            "updating every 16th (DQN's Atari setting; baseline: every frame, every 4th)", None,
+            higher_is_better=True, decisions_per_s=atari.decisions, stage_one=atari.stage_one),
         "training_paper_sized_q_network": figure(
             paper.learning, shipped.learning, "frames/s with learning, LSTM-QVal 1024 (baseline: 256)", None,
             higher_is_better=True),

@@ -101,10 +101,6 @@ def main() -> None:
     bare = environment_rate(learning)
     lock_step = training_rates(stage_one, learning, environments=1, environment_processes=False)
     shipped = training_rates(stage_one, learning)
-    repeat = training_rates(stage_one, learning, action_repeat=4)
-    # DQN's Atari setting: a decision every 4 frames, an update every 4 decisions.
-    atari = training_rates(stage_one, learning, action_repeat=4, update_every=16)
-    paper = training_rates(stage_one, learning, dqn=replace(DQN, hidden=1024))
     record = {
         "training": figure(shipped.learning, TARGET_STEPS_PER_S,
                            "frames/s with learning, 2 environment processes (baseline: the 30/s target)",
@@ -114,6 +110,24 @@ def main() -> None:
             shipped.learning, lock_step.learning,
             "frames/s with learning, 2 environment processes (baseline: 1 in the learner's process)",
             1.0, higher_is_better=True, lock_step_stage_one=lock_step.stage_one),
+    }
+    if not args.quick:  # a quick run (the suite's smoke test) has the headline figures only
+        repeat = training_rates(stage_one, learning, action_repeat=4)
+        # DQN's Atari setting: a decision every 4 frames, an update every 4 decisions.
+        atari = training_rates(stage_one, learning, action_repeat=4, update_every=16)
+        paper = training_rates(stage_one, learning, dqn=replace(DQN, hidden=1024))
+        record |= variants(shipped, repeat, atari, paper)
+    record["training_vs_environment"] = figure(
+        shipped.learning, bare, "frames/s with learning (baseline: the bare environment in one process)",
+        None, higher_is_better=True)
+    record["settings"] = {"dqn": asdict(DQN), "update_every_frames": 4, "encoder": asdict(LITE0),
+                          "learner_torch_threads": 1}
+    finish("training", record, quick=args.quick, torch=torch.__version__)
+
+
+def variants(shipped: Rates, repeat: Rates, atari: Rates, paper: Rates) -> dict[str, Any]:
+    """What the decision period and the paper's LSTM size cost, against `ease train`'s default."""
+    return {
         "training_action_repeat_4": figure(
             repeat.learning, shipped.learning, "frames/s with learning, deciding every 4th frame "
             "(baseline: every frame)", None, higher_is_better=True, decisions_per_s=repeat.decisions),
@@ -124,13 +138,7 @@ def main() -> None:
         "training_paper_sized_q_network": figure(
             paper.learning, shipped.learning, "frames/s with learning, LSTM-QVal 1024 (baseline: 256)", None,
             higher_is_better=True),
-        "training_vs_environment": figure(
-            shipped.learning, bare, "frames/s with learning (baseline: the bare environment in one process)",
-            None, higher_is_better=True),
-        "settings": {"dqn": asdict(DQN), "update_every_frames": 4, "encoder": asdict(LITE0),
-                     "learner_torch_threads": 1},
     }
-    finish("training", record, quick=args.quick, torch=torch.__version__)
 
 
 if __name__ == "__main__":

@@ -58,6 +58,9 @@ E = p.StatusErrorCode
 class Fault(enum.Enum):
     NO_REPLY = "no_reply"
     CORRUPT_REPLY = "corrupt_reply"
+    #: Before each reply, an empty status, as a late answer to an earlier instruction (a write
+    #: retried after a timeout, whose first status came after all) arrives in the next exchange.
+    LATE_EARLIER_REPLY = "late_earlier_reply"
     HARDWARE_ERROR = "hardware_error"
 
 
@@ -362,6 +365,8 @@ class VirtualDynamixelBus(EmulatedDevice):
         if servo.fault is Fault.CORRUPT_REPLY:
             packet[-1] ^= 0x5A
         self.counters.statuses_sent += 1
+        if servo.fault is Fault.LATE_EARLIER_REPLY:
+            return [p.status_packet(servo.id, servo.error_byte_flags), bytes(packet)]
         return [bytes(packet)]
 
     def handle(self, packet: p.Packet, now: float) -> list[bytes]:

@@ -227,3 +227,22 @@ def test_instructions_addressed_to_a_servo_feed_its_watchdog_and_only_those(loco
     watchdogs = {i: virtual.servo(i).get("bus_watchdog") for i in (1, 2, 3, 4, 6)}
     # 3 shadows 2, so what is addressed to 2 reaches it; 4 heard nothing; 6 has no torque.
     assert watchdogs == {1: 5, 2: 5, 3: 5, 4: -1, 6: 5}
+
+
+def test_a_late_reply_to_an_earlier_instruction_is_not_taken_as_this_ones_data(locobot) -> None:
+    """A write's status that arrives after its retry was answered (the servo or the line was slow)
+    comes in during the next exchange: an empty status from the same servo. Taken as a read's
+    reply, the arm driver unpacked 0 bytes as a joint state and crashed (seen in CI); it is
+    dropped and counted, and the read gets its own reply."""
+    virtual, bus = locobot
+    virtual.servo(1).inject(Fault.LATE_EARLIER_REPLY)
+    position = bus.read(1, 132, 4)
+    assert struct.unpack("<i", position)[0] == 2048 and bus.stats.stale_replies == 1
+    states = bus.sync_read(132, 4, ANSWERING)
+    assert all(len(value) == 4 for value in states.values()) and bus.stats.stale_replies == 2
+    replies = bus.bulk_read([(1, 132, 4), (10, 0, 2)])  # a length per servo
+    assert len(replies[1]) == 4 and len(replies[10]) == 2 and bus.stats.stale_replies == 3
+    assert bus.stats.retries == 0  # the real reply was there: nothing had to be asked again
+    # An error status carries no data and is never taken for stale: it is raised.
+    with pytest.raises(d.AccessError):
+        bus.write(1, 0, b"\x00\x00")  # the model number is read-only

@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from ease_cli.bench_suite import (
     FIGURE_KEYS,
     RESULTS_HINT,
@@ -28,6 +30,7 @@ def ease_bench(*arguments: str) -> subprocess.CompletedProcess[str]:
                           text=True, timeout=600, cwd=ROOT)
 
 
+@pytest.mark.timeout(300)  # the training benchmark spawns its environment processes twice
 def test_a_quick_run_prints_every_figure_in_the_suites_shape_and_writes_nothing() -> None:
     committed = ROOT / "benchmarks" / "results" / "protocols.json"
     before = committed.read_bytes()

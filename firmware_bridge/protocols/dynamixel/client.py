@@ -38,6 +38,9 @@ class BusStats:
     retries: int = 0
     timeouts: int = 0
     status_errors: int = 0
+    #: Status packets of the wrong length for the instruction waited on, without an error: late
+    #: replies to an earlier one (after a timeout and retry), dropped rather than taken as data.
+    stale_replies: int = 0
 
 
 class DynamixelBus:
@@ -65,32 +68,44 @@ class DynamixelBus:
         self._parser.clear()
         self.link.write(packet)
 
-    def _receive(self, ids: list[int], param_length: int) -> dict[int, p.StatusPacket]:
-        """Status packets from `ids` (in any order) until all came or the timeout passed."""
-        wanted = set(ids)
+    def _receive(self, lengths: Mapping[int, int]) -> dict[int, p.StatusPacket]:
+        """Status packets from each servo in `lengths` (in any order, each with that many data
+        bytes) until all came or the timeout passed."""
+        wanted = set(lengths)
         got: dict[int, p.StatusPacket] = {}
-        deadline = time.monotonic() + self.packet_timeout_s(len(ids) * (STATUS_OVERHEAD + param_length))
+        expected_bytes = sum(STATUS_OVERHEAD + n for n in lengths.values())
+        deadline = time.monotonic() + self.packet_timeout_s(expected_bytes)
         while wanted - set(got):
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 break
             for packet in self._parser.feed(self.link.read(timeout=remaining)):
-                if packet.is_status and packet.id in wanted and packet.params:
-                    got[packet.id] = p.StatusPacket(packet.id, packet.params[0], packet.params[1:])
+                if not (packet.is_status and packet.id in wanted and packet.params):
+                    continue
+                status = p.StatusPacket(packet.id, packet.params[0], packet.params[1:])
+                if len(status.params) != lengths[packet.id] and status.code is p.StatusErrorCode.NONE:
+                    self.stats.stale_replies += 1
+                    continue
+                got[packet.id] = status
         return got
 
     def transact(
-        self, packet: bytes, ids: list[int], param_length: int, what: str
+        self, packet: bytes, ids: list[int], param_length: int | Mapping[int, int], what: str
     ) -> dict[int, p.StatusPacket]:
-        """Send `packet` and collect one status from each of `ids`, retrying the whole exchange."""
+        """Send `packet` and collect one status from each of `ids` with `param_length` data bytes
+        (one length for all, or one per id), retrying the whole exchange."""
         self.stats.transactions += 1
+        if isinstance(param_length, Mapping):
+            lengths = dict(param_length)
+        else:
+            lengths = dict.fromkeys(ids, param_length)
         got: dict[int, p.StatusPacket] = {}
         for attempt in range(self.retries + 1):
             if attempt:
                 self.stats.retries += 1
                 log.debug("retrying %s (missing %s)", what, sorted(set(ids) - set(got)))
             self._send(packet)
-            got = self._receive(ids, param_length)
+            got = self._receive(lengths)
             if len(got) == len(set(ids)):
                 break
         missing = sorted(set(ids) - set(got))
@@ -146,8 +161,8 @@ class DynamixelBus:
     def bulk_read(self, requests: Iterable[tuple[int, int, int]]) -> dict[int, bytes]:
         request_list = list(requests)
         ids = [servo_id for servo_id, _, _ in request_list]
-        longest = max(length for _, _, length in request_list)
-        replies = self.transact(p.bulk_read_packet(request_list), ids, longest, "bulk read")
+        lengths = {servo_id: length for servo_id, _, length in request_list}
+        replies = self.transact(p.bulk_read_packet(request_list), ids, lengths, "bulk read")
         return {servo_id: replies[servo_id].params for servo_id in ids}
 
     def reboot(self, servo_id: int) -> None:

@@ -53,6 +53,19 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _wait_until_stepping(spy: str, agent: int, deadline: float) -> bool:
+    """Whether the agent reached its frame loop (py-spy's dump of it shows EaseAgent.step) before
+    the deadline. Its start-up (torch, the checkpoint, ONNX Runtime) takes from a few seconds to
+    half a minute on a busy machine: a fixed wait sampled start-up instead of the loop in CI."""
+    while time.monotonic() < deadline:
+        dumped = subprocess.run([spy, "dump", "--pid", str(agent), "--nonblocking"], capture_output=True,
+                                text=True)
+        if "EaseAgent.step" in dumped.stdout or "step (ease_agent/runtime/agent.py" in dumped.stdout:
+            return True
+        time.sleep(0.5)
+    return False
+
+
 def fold(raw: str) -> dict[str, object]:
     """py-spy's raw (collapsed) stacks -> samples, threads' shares and the TOP frames' shares.
     A frame is named as py-spy names it, "function (file.py:line)", without the place."""
@@ -84,16 +97,16 @@ def main() -> None:
         sys.exit("profile_agent: py-spy is not installed (pip install py-spy, or the dev extras)")
     seconds = 5.0 if args.quick else args.seconds
     with tempfile.TemporaryDirectory() as out:
-        command = [sys.executable, "-m", "ease_cli.main", "sim", "--duration", str(seconds + 25), "--json",
+        command = [sys.executable, "-m", "ease_cli.main", "sim", "--duration", str(seconds + 40), "--json",
                    "--out", out, *([] if args.full else ["--no-record"])]
         sim = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 120
         while "agent" not in (children := _children(sim.pid)) and time.monotonic() < deadline:
             time.sleep(0.5)
-        if "agent" not in children:
+        if "agent" not in children or not _wait_until_stepping(spy, children["agent"], deadline + 60):
             sim.kill()
-            sys.exit("profile_agent: the agent did not start")
-        time.sleep(10.0)  # past start-up and warm-up
+            sys.exit("profile_agent: the agent did not start stepping")
+        time.sleep(3.0)  # past the first frames' warm-up
         children = _children(sim.pid)
         cpu_before = {name: _cpu_s(pid) for name, pid in children.items()}
         raw = Path(out) / "samples.txt"

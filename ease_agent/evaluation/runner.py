@@ -13,6 +13,7 @@ import contextlib
 import dataclasses
 import multiprocessing
 import os
+import signal
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -118,16 +119,36 @@ def run_all(config: EvalConfig, done: Callable[[EpisodeTrace], None],
             done(run_job(job))
         return
     context = multiprocessing.get_context("spawn")
-    with concurrent.futures.ProcessPoolExecutor(config.workers, mp_context=context) as pool:
+    with concurrent.futures.ProcessPoolExecutor(config.workers, mp_context=context,
+                                                initializer=_leave_interrupts_to_the_parent) as pool:
         with _environment(WORKER_ENVIRONMENT):  # the workers start on these submits
             futures = [pool.submit(run_job, job) for job in todo]
         try:
             for future in concurrent.futures.as_completed(futures):
                 done(future.result())
         except BaseException:
-            for future in futures:
-                future.cancel()
+            _abandon(pool)
             raise
+
+
+def _leave_interrupts_to_the_parent() -> None:
+    """A worker ignores Ctrl-C (the terminal sends it to the whole process group): the parent
+    decides, and ends the workers itself (_abandon). Otherwise each worker raised its own
+    KeyboardInterrupt, printing tracebacks at exit or dying idle between two episodes."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _abandon(pool: concurrent.futures.ProcessPoolExecutor) -> None:
+    """Stop at once on Ctrl-C, SIGTERM or a failed episode: the queued jobs cancelled and the running
+    episodes' workers terminated (what they had done is not kept; every finished episode already
+    is). Left to the pool's own exit, it waited for the running episodes (a minute or more) and,
+    when a worker died meanwhile, raised InvalidStateError over the cancelled futures."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    workers = multiprocessing.active_children()  # the pool's workers are this process's only children
+    for worker in workers:
+        worker.terminate()
+    for worker in workers:
+        worker.join(5)
 
 
 @contextlib.contextmanager

@@ -129,6 +129,13 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
             run_all(config, done, skip=held)
         except ValueError as exc:  # a policy that cannot run an episode (MIL without a first box)
             raise UsageError(f"an episode could not run: {exc}") from None
+        except KeyboardInterrupt:
+            bar.close()
+            on_disk = EpisodeStore(store.folder)  # read back: the interrupt may have come mid-add
+            kept = sum(key in on_disk for key in wanted)
+            print(f"ease eval: interrupted; {kept} of {len(wanted)} episodes kept in {store.folder} "
+                  "(the running ones are lost); the same command with --resume goes on", file=sys.stderr)
+            raise
     records = store.records(wanted)
     details = {p: {s: figures(rs, horizons) for s, rs in by.items()} for p, by in group(records).items()}
     headline = summary(details)

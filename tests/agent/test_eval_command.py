@@ -5,13 +5,17 @@ the survival curve."""
 from __future__ import annotations
 
 import json
+import os
 import re
+import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import cv2
 import pytest
+from processes import alive, children_of
+from waiting import wait_for
 
 EASE = str(Path(sys.executable).parent / "ease")
 HEADLINE = {"episodes", "session", "advat"}
@@ -148,3 +152,25 @@ def test_eval_scores_a_scenario_file_and_names_a_bad_key(tmp_path: Path) -> None
     refused = ease_eval("--scenario-file", str(clash), "--out", str(tmp_path / "c"))
     assert refused.returncode == 2 and "built-in scenario has that name" in refused.stderr
     assert "Traceback" not in refused.stderr
+
+
+@pytest.mark.timeout(300)
+def test_ctrl_c_stops_a_long_evaluation_at_once_and_keeps_the_finished_episodes(tmp_path: Path) -> None:
+    """Ctrl-C (SIGINT to the terminal's process group: `ease eval` and its workers) mid-table: it
+    ends in seconds, not after the running episodes, with a sentence and no traceback, no worker
+    left behind, and the episodes finished so far kept for --resume."""
+    out = tmp_path / "eval"
+    evaluation = subprocess.Popen([EASE, "eval", "--no-progress", "--policies", "stop", "--episodes", "12",
+                                   "--frames", "300", "--workers", "2", "--out", str(out)],
+                                  stderr=subprocess.PIPE, text=True, start_new_session=True)
+    stored = out / "episodes" / "stop--room.jsonl"
+    assert wait_for(lambda: stored.is_file() and stored.read_text().count("\n") >= 1, 240)
+    workers = children_of(evaluation.pid)  # the two workers and multiprocessing's resource tracker
+    assert len(workers) >= 2
+    os.killpg(evaluation.pid, signal.SIGINT)
+    _, stderr = evaluation.communicate(timeout=30)
+    assert evaluation.returncode == 130, stderr
+    assert "interrupted;" in stderr and "--resume" in stderr and "Traceback" not in stderr, stderr
+    kept = int(re.search(r"(\d+) of 12 episodes kept", stderr).group(1))
+    assert 1 <= kept < 12 and stored.read_text().count("\n") == kept
+    assert wait_for(lambda: not any(alive(pid) for pid in workers), 10)

@@ -39,15 +39,20 @@ def test_a_killed_ease_drive_takes_its_drivers_with_it_and_the_base_stops(tmp_pa
                     while not done.wait(0.05):
                         commands.publish(VelocityCommand(linear_x=0.3, angular_z=0.0, source="test"))
 
-                threading.Thread(target=keep_commanding, daemon=True).start()
-                assert wait_for(lambda: kobuki.state.base_control.speed > 0, 60), drive.stderr
-                driver = pids_running("drivers.locobot.run", "base", str(config))
-                assert len(driver) == 1
-                drive.kill()
-                drive.wait(10)
-                # The kernel tells the orphan (PR_SET_PDEATHSIG), and it stops as on Ctrl-C: base first.
-                assert wait_for(lambda: not pids_running("drivers.locobot.run", str(config)), 10)
-                assert wait_for(lambda: kobuki.state.base_control.speed == 0, 2.0)
+                commanding = threading.Thread(target=keep_commanding, daemon=True)
+                commanding.start()
+                try:
+                    assert wait_for(lambda: kobuki.state.base_control.speed > 0, 60), drive.stderr
+                    driver = pids_running("drivers.locobot.run", "base", str(config))
+                    assert len(driver) == 1
+                    drive.kill()
+                    drive.wait(10)
+                    # The kernel tells the orphan (PR_SET_PDEATHSIG), and it stops as on Ctrl-C: base first.
+                    assert wait_for(lambda: not pids_running("drivers.locobot.run", str(config)), 10)
+                    assert wait_for(lambda: kobuki.state.base_control.speed == 0, 2.0)
+                finally:  # stop publishing before the node (and its publisher) closes
+                    done.set()
+                    commanding.join(5)
         finally:
             done.set()
             for pid in pids_running("drivers.locobot.run", str(config)):

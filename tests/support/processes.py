@@ -20,3 +20,23 @@ def pids_running(*words: str) -> list[int]:
         if state != "Z" and all(word in argv for word in wanted):
             found.append(int(entry.name))
     return found
+
+
+def _state_and_parent(pid: int) -> tuple[str, int] | None:
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return fields[0], int(fields[1])
+
+
+def children_of(parent: int) -> list[int]:
+    """Pids of the live (not zombie) child processes of `parent`."""
+    return [int(entry.name) for entry in Path("/proc").iterdir() if entry.name.isdigit()
+            and (found := _state_and_parent(int(entry.name))) and found[0] != "Z" and found[1] == parent]
+
+
+def alive(pid: int) -> bool:
+    """Whether `pid` is a process that has not exited (a zombie has)."""
+    found = _state_and_parent(pid)
+    return found is not None and found[0] != "Z"

@@ -22,7 +22,6 @@ CASTER_RADIUS = 0.017
 CASTER_LIFT = 0.003
 MAST_HEIGHT = 0.42
 CAMERA_HEIGHT_OVER_BODY = MAST_HEIGHT + 0.05
-D435_HFOV_DEG, D435_VFOV_DEG = 69.0, 42.0
 WHEEL_FORCE = 5.0  # N m: enough to drive, small enough that an obstacle stops the base
 
 _DARK, _WHITE, _GREY = (0.15, 0.15, 0.17, 1), (0.9, 0.9, 0.9, 1), (0.4, 0.4, 0.45, 1)

@@ -92,6 +92,10 @@ LOCOBOT_WX200 = ArmModel("locobot_wx200", (
 
 MODELS = {m.name: m for m in (LOCOBOT_WX250S, LOCOBOT_WX200)}
 
+#: The LoCoBot's camera, a RealSense D435 on the pan/tilt head: its colour stream's field of view.
+#: The twin renders with it and the agent's steering turns image columns into bearings with it.
+D435_HFOV_DEG = 69.0
+
 #: The Bus Watchdog is never shorter than this many read periods: one late read must not stop
 #: the arm.
 WATCHDOG_MIN_PERIODS = 5

@@ -144,8 +144,7 @@ class CommandFilter:
             self.angular.halt()
             return self._count(FilteredCommand(0.0, 0.0, tuple(reasons + stops)))
         sensors = inputs.sensors
-        if linear > 0 and sensors is not None and (sensors.bumper.left or sensors.bumper.centre
-                                                   or sensors.bumper.right):
+        if linear > 0 and sensors is not None and sensors.bumper.any:
             reasons.append("bumper")
             linear = 0.0
             self.linear.no_more_than(0.0)

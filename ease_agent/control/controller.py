@@ -5,12 +5,14 @@ search towards where the filter says it went."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
 from ease_agent.checkpoint import AgentModel
 from ease_agent.control.dqn import QPolicy
 from ease_agent.control.primitives import INDEX, Primitive
+from ease_agent.control.steering import EXPECTED_DISTANCE_M, PidConfig, Steering, bearing_of
 from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
 from ease_agent.perception.pipeline import PerceptionResult
 
@@ -22,6 +24,15 @@ class ControllerConfig:
     #: Kalman filter says it went instead of following the policy: the paper's implicit memory,
     #: made explicit. Off by default: with this encoder the lost signal is unreliable (docs/control.md).
     search_when_lost: bool = False
+    #: Who drives the base: the learned LSTM-QVal policy ("policy", the paper's agent), or a PID
+    #: turning towards the Kalman-filtered focus point u_t ("focus": still no label, the error
+    #: map's own argmax; no distance estimate, so it turns and backs off the bumper only).
+    steer: Literal["policy", "focus"] = "policy"
+    focus_pid: PidConfig = field(default_factory=PidConfig)
+
+    def __post_init__(self) -> None:
+        if self.steer not in ("policy", "focus"):
+            raise ValueError(f"steer must be 'policy' or 'focus', got {self.steer!r}")
 
 
 @dataclass(frozen=True)
@@ -42,6 +53,7 @@ class EaseController:
         #: the checkpoint was trained; perception (and the search) still run on every frame.
         self.action_repeat = model.action_repeat
         self.target: TargetFilter | None = None
+        self.steering = Steering(self.config.focus_pid, self.primitives)
         self._held, self._frames = INDEX["stop"], 0
 
     def reset(self) -> None:
@@ -49,17 +61,20 @@ class EaseController:
         self.perception.reset()
         self.policy.reset()
         self._held, self._frames = INDEX["stop"], 0
+        self.steering.reset()
         if self.target is not None:
             self.target.reset()
 
-    def decide(self, image: np.ndarray, stamp_ns: int = 0) -> Decision:
+    def decide(self, image: np.ndarray, stamp_ns: int = 0, bumper: bool = False) -> Decision:
         result = self.perception.step(image, stamp_ns)
         height, width = image.shape[:2]
         if self.target is None:
             self.target = TargetFilter(width, height, self.config.target_filter)
         focus = result.attention
         self.target.update(focus.point if focus else None, focus.alpha if focus else None)
-        if self._frames % self.action_repeat == 0:
+        if self.config.steer == "focus":
+            self._held = self._towards_focus(width, bumper)
+        elif self._frames % self.action_repeat == 0:
             self._held = self.policy.act(result.features, result.alpha)
         self._frames += 1
         action = self._held
@@ -67,4 +82,13 @@ class EaseController:
         if searching:
             action = INDEX["turn_left"] if self.target.point[0] < width / 2 else INDEX["turn_right"]
         return Decision(action, self.primitives[action], result, searching)
+
+    def _towards_focus(self, width: int, bumper: bool) -> int:
+        """The focus PID's primitive: stand until the filter has a first focus, then turn towards
+        the filtered u_t, at the reward's distance as far as the PID knows (it cannot see how far
+        the person is), backing away while the bumper is pressed."""
+        assert self.target is not None
+        if not self.target.started:
+            return INDEX["stop"]
+        return self.steering.steer(bearing_of(self.target.point[0], width), EXPECTED_DISTANCE_M, bumper)
 

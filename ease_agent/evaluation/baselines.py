@@ -17,93 +17,15 @@ into the nearest primitive, with each axis normalised by the largest primitive s
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
 from typing import Any
 
 import cv2
 import numpy as np
 
-from ease_agent.control.primitives import INDEX, PRIMITIVES, Primitive
-from ease_agent.evaluation.tracking import EXPECTED_DISTANCE_M
-from sim_twin.robot_model import D435_HFOV_DEG
+from ease_agent.control.primitives import INDEX, PRIMITIVES
+from ease_agent.control.steering import PidConfig, Steering, bearing_of
 
 STOP = INDEX["stop"]
-
-
-@dataclass(frozen=True)
-class PidGains:
-    kp: float
-    ki: float = 0.0
-    kd: float = 0.0
-
-
-@dataclass(frozen=True)
-class PidConfig:
-    turn: PidGains = field(default_factory=lambda: PidGains(kp=2.0, kd=0.2))  # rad/s per rad of bearing
-    advance: PidGains = field(default_factory=lambda: PidGains(kp=0.6))  # m/s per m beyond d*
-    dt: float = 1.0 / 30.0
-    #: Advance only with the target within this of the optical axis; turn in place otherwise.
-    advance_within_deg: float = 20.0
-
-
-class Pid:
-    def __init__(self, gains: PidGains, dt: float) -> None:
-        self.gains, self.dt = gains, dt
-        self.reset()
-
-    def reset(self) -> None:
-        self._integral, self._last = 0.0, None
-
-    def __call__(self, error: float) -> float:
-        self._integral += error * self.dt
-        derivative = 0.0 if self._last is None else (error - self._last) / self.dt
-        self._last = error
-        return self.gains.kp * error + self.gains.ki * self._integral + self.gains.kd * derivative
-
-
-def nearest_primitive(linear: float, angular: float, primitives: tuple[Primitive, ...] = PRIMITIVES) -> int:
-    """The primitive closest to (linear, angular), each axis scaled by its largest primitive speed."""
-    v_max = max(abs(p.linear) for p in primitives) or 1.0
-    w_max = max(abs(p.angular) for p in primitives) or 1.0
-    distances = [math.hypot((p.linear - linear) / v_max, (p.angular - angular) / w_max) for p in primitives]
-    return int(np.argmin(distances))
-
-
-def focal_px(width: int) -> float:
-    """The camera's focal length in pixels for an image `width` pixels wide: the twin renders the
-    D435's horizontal field of view across the width, with square pixels."""
-    return width / 2 / math.tan(math.radians(D435_HFOV_DEG) / 2)
-
-
-def bearing_of(x: float, width: int) -> float:
-    """The bearing (rad, left positive) of image column `x` through a pinhole camera."""
-    return math.atan2(width / 2 - x, focal_px(width))
-
-
-class Steering:
-    """A PID pair from (bearing, distance) to a primitive."""
-
-    def __init__(self, config: PidConfig | None = None) -> None:
-        self.config = config or PidConfig()
-        self._turn = Pid(self.config.turn, self.config.dt)
-        self._advance = Pid(self.config.advance, self.config.dt)
-
-    def reset(self) -> None:
-        self._turn.reset()
-        self._advance.reset()
-
-    def steer(self, bearing: float, distance: float, bumper: bool = False) -> int:
-        """Turn first: no advance while the target is more than `advance_within_deg` off the axis
-        (driving an arc towards a person far to the side drove the robot into furniture, where
-        it stuck and lost them); with the bumper pressed, back away instead."""
-        advance = self._advance(distance - EXPECTED_DISTANCE_M)
-        turn = self._turn(bearing)
-        if abs(bearing) > math.radians(self.config.advance_within_deg):
-            advance = 0.0
-        if bumper:
-            advance = min(advance, -1.0)
-        return nearest_primitive(advance, turn)
 
 
 class OraclePid(Steering):

@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from ease_agent.evaluation.baselines import STOP, PidConfig, Steering, bearing_of, focal_px
+from ease_agent.control.steering import PidConfig, Steering, bearing_of, focal_px
+from ease_agent.evaluation.baselines import STOP
 from ease_agent.evaluation.hog import Detection, HogConfig, HogPeopleDetector
 
 

@@ -51,7 +51,7 @@ class ControllerPolicy:
         self.errors, self.keyframes, self.keyframe_jpegs = [], [], []
 
     def act(self, frame: np.ndarray, info: dict[str, Any]) -> int:
-        decision = self.controller.decide(frame)
+        decision = self.controller.decide(frame, bumper=bool(info.get("bumper")))
         self.errors.append(decision.perception.error)
         self._keep(decision.perception.keyframe)
         return decision.action

@@ -14,7 +14,12 @@ if TYPE_CHECKING:
 
 LEARNED = ("ease", "hybrid", "supervised")
 BASELINES = ("mil_pid", "hog_pid", "random", "stop", "oracle_pid")
+#: Not in the default table: EASE's perception (the `ease` checkpoint's encoder and predictor,
+#: learning online) with the base turned by a PID on its focus point instead of by the learned
+#: policy. It asks how far the attention alone can track, label-free (docs/control.md).
+DIAGNOSTICS = ("ease_focus_pid",)
 POLICIES = LEARNED + BASELINES
+KNOWN = POLICIES + DIAGNOSTICS
 
 
 def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None,
@@ -22,16 +27,18 @@ def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None
     """The policy called `name`. Learned ones load their checkpoint (the shipped one unless
     `checkpoints` names another); `seed` seeds whatever the policy draws at random."""
     from ease_agent import checkpoint
-    from ease_agent.control.controller import EaseController
+    from ease_agent.control.controller import ControllerConfig, EaseController
     from ease_agent.evaluation.baselines import OraclePid, RandomPolicy, StopPolicy, TrackerPid
     from ease_agent.evaluation.detector_pid import HogPid
     from ease_agent.evaluation.episodes import ControllerPolicy
 
-    if name in LEARNED:
-        path = (checkpoints or {}).get(name) or shipped(name)
+    if name in LEARNED or name in DIAGNOSTICS:
+        focus = name == "ease_focus_pid"
+        path = (checkpoints or {}).get("ease" if focus else name) or shipped("ease" if focus else name)
         # The encoder through ONNX Runtime, as the live agent runs it (1.8x faster than torch here).
         model = checkpoint.load(path, threads=threads, backend="onnxruntime")
-        return ControllerPolicy(name, EaseController(model, seed=seed))
+        config = ControllerConfig(steer="focus") if focus else None
+        return ControllerPolicy(name, EaseController(model, config, seed=seed))
     if name == "mil_pid":
         return TrackerPid()
     if name == "hog_pid":
@@ -42,4 +49,4 @@ def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None
         return OraclePid()
     if name == "random":
         return RandomPolicy(seed)
-    raise ValueError(f"unknown policy {name!r}; known: {', '.join(POLICIES)}")
+    raise ValueError(f"unknown policy {name!r}; known: {', '.join(KNOWN)}")

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from ease_agent import COMMAND_SOURCE
 from ease_agent.evaluation.boundaries import RELAXED, mean_over
 from ease_agent.evaluation.tracking import in_view_share, split_episodes, summarise, tracking_reward
 from firmware_bridge.bus.messages import AgentStatus, EventBoundary, GroundTruth
@@ -89,7 +90,8 @@ def recording_summary(path: Path) -> dict[str, Any]:
     from firmware_bridge.bus.topics import spec
     from firmware_bridge.record.mcap_file import read_messages
 
-    wanted = (Topic.SIM_GROUND_TRUTH, Topic.AGENT_EVENTS, Topic.AGENT_KEYFRAMES, Topic.AGENT_STATUS)
+    wanted = (Topic.SIM_GROUND_TRUTH, Topic.AGENT_EVENTS, Topic.AGENT_KEYFRAMES, Topic.AGENT_STATUS,
+              Topic.BASE_CMD_VEL)
     found: dict[str, list[tuple[int, Any]]] = {topic.value: [] for topic in wanted}
     for topic, log_ns, payload in read_messages(path, wanted):
         found[topic.value].append((log_ns, spec(topic).decode(payload)))
@@ -97,8 +99,11 @@ def recording_summary(path: Path) -> dict[str, Any]:
     if not statuses:
         raise ValueError(f"{path} holds no {Topic.AGENT_STATUS.value}: the agent was not running")
     # Score the frames the agent was running for, as the live observer does (the recording
-    # usually starts earlier, with the twin, and may go on after the agent stopped).
-    begin, end = statuses[0][0], statuses[-1][0]
+    # usually starts earlier, with the twin, and may go on after the agent stopped): from its
+    # first command to its last (it commands every frame). Its status comes once a second, so
+    # the first and last status cut up to a second off each end (a fifth of a 10-s session).
+    commands = [t for t, m in found[Topic.BASE_CMD_VEL.value] if m.source == COMMAND_SOURCE]
+    begin, end = (commands[0], commands[-1]) if commands else (statuses[0][0], statuses[-1][0])
     truths = [m for t, m in found[Topic.SIM_GROUND_TRUTH.value] if begin <= t <= end]
     if not truths:
         raise ValueError(f"{path} holds no {Topic.SIM_GROUND_TRUTH.value} while the agent ran: it was not "

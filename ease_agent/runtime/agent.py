@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ease_agent import checkpoint
+from ease_agent import COMMAND_SOURCE, checkpoint
 from ease_agent.control.command_filter import CommandFilter, CommandFilterConfig, FilterInputs
 from ease_agent.control.controller import ControllerConfig, EaseController
 from ease_agent.models import DEFAULT_CHECKPOINT
@@ -137,7 +137,8 @@ class EaseAgent:
                 log.warning("camera frame refused: %s", exc)
             self._command(0.0, 0.0, now)  # no usable frame is no frame: the filter times it out
             return
-        decision = self.controller.decide(image, frame.header.stamp_ns)
+        bumped = self.inputs.sensors is not None and self.inputs.sensors.bumper.any
+        decision = self.controller.decide(image, frame.header.stamp_ns, bumper=bumped)
         self.counters.searches += decision.searching
         self.inputs.last_frame_at = now
         self.action = decision.primitive.name
@@ -149,7 +150,7 @@ class EaseAgent:
     def _command(self, linear: float, angular: float, now: float) -> None:
         command = self.command_filter.apply(linear, angular, self.inputs, now, self.config.tick_s)
         self.commands.publish(VelocityCommand(linear_x=command.linear, angular_z=command.angular,
-                                              source="ease_agent"))
+                                              source=COMMAND_SOURCE))
         self.holding_reason = ", ".join(r for r in command.reasons if r in STOP_REASONS)
 
     def _after_command(self, result: PerceptionResult, image: np.ndarray, frame: RawImage) -> None:
@@ -206,7 +207,7 @@ class EaseAgent:
 
     def _publish_stop(self) -> None:
         """A stop straight to the base, past the command filter (whose state may be what failed)."""
-        self.commands.publish(VelocityCommand(linear_x=0.0, angular_z=0.0, source="ease_agent"))
+        self.commands.publish(VelocityCommand(linear_x=0.0, angular_z=0.0, source=COMMAND_SOURCE))
 
     def close(self) -> AgentStatus:
         """Stop the base, say so, and finish the off-path work. Returns the final status."""

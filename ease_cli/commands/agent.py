@@ -23,6 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--search", action="store_true",
                         help="when the target is lost, turn where the Kalman filter says it went "
                              "instead of following the policy (docs/control.md)")
+    parser.add_argument("--steer", choices=("policy", "focus"), default="policy",
+                        help="who turns the base: the learned policy (default), or a PID towards the "
+                             "focus point u_t (label-free; docs/control.md)")
     parser.add_argument("--stale-frame-s", type=float, default=0.3,
                         help="stop commanding motion when no frame arrived for this long")
     parser.add_argument("--threads", type=int, help="torch CPU threads")
@@ -43,7 +46,7 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         raise UsageError("--stale-frame-s must be positive")
     config = AgentConfig(checkpoint=args.checkpoint, rerun=args.rerun, privacy=not args.no_privacy,
                          learn_online=args.learn_online,
-                         controller=ControllerConfig(search_when_lost=args.search),
+                         controller=ControllerConfig(search_when_lost=args.search, steer=args.steer),
                          command_filter=CommandFilterConfig(stale_frame_s=args.stale_frame_s),
                          threads=args.threads, encoder_backend=args.encoder_backend)
     stop = threading.Event()

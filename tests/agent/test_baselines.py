@@ -10,17 +10,8 @@ import numpy as np
 import pytest
 
 from ease_agent.control.primitives import INDEX, PRIMITIVES
-from ease_agent.evaluation.baselines import (
-    STOP,
-    OraclePid,
-    Pid,
-    PidGains,
-    RandomPolicy,
-    StopPolicy,
-    TrackerPid,
-    bearing_of,
-    nearest_primitive,
-)
+from ease_agent.control.steering import Pid, PidGains, bearing_of, nearest_primitive
+from ease_agent.evaluation.baselines import STOP, OraclePid, RandomPolicy, StopPolicy, TrackerPid
 from ease_agent.evaluation.detector_pid import HogPid, first_choice, nearest
 from ease_agent.evaluation.episodes import run_episodes
 from ease_agent.evaluation.hog import Detection

@@ -52,6 +52,10 @@ class LeftCentreRight:
     centre: bool = False
     right: bool = False
 
+    @property
+    def any(self) -> bool:
+        return self.left or self.centre or self.right
+
 
 @dataclass(**_MESSAGE)
 class LeftRight:

@@ -55,7 +55,9 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
             agent = EaseAgent(node, config)
         except (CheckpointError, EncoderBackendError) as exc:
             raise UsageError(str(exc)) from None
-        print(f"ready: ease agent on {bus.robot} with {args.checkpoint.name}; Ctrl-C stops", flush=True)
+        steering = "the learned policy" if args.steer == "policy" else "a PID on its focus point"
+        print(f"ready: ease agent on {bus.robot} with {args.checkpoint.name}, steering by {steering}; "
+              "Ctrl-C stops", flush=True)
         try:
             agent.run(stop, args.duration)
         except KeyboardInterrupt:

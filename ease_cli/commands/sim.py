@@ -38,6 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-privacy", action="store_true",
                         help="keep raw camera frames in the recording and the Rerun log "
                              "(default: keyframes only)")
+    parser.add_argument("--steer", choices=("policy", "focus"), default="policy",
+                        help="who turns the base: the learned policy (default), or a PID towards the "
+                             "agent's focus point u_t (ease agent --steer)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     parser.add_argument("--no-record", action="store_true",
                         help="no recorder and no Rerun log: the twin and the agent only (what the agent "
@@ -92,12 +95,16 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
                 agent_command += ["--threads", str(args.threads)]
             if args.no_privacy:
                 agent_command.append("--no-privacy")
+            if args.steer != "policy":
+                agent_command += ["--steer", args.steer]
             agent = children.spawn("agent", agent_command)
             started.append(agent)
             agent.wait_ready(START_TIMEOUT_S, "the agent")
             observer.start()  # score from the moment the agent is up
             name = getattr(scenario, "name", scenario)
-            say(f"ease sim: twin and agent running in {name} (seed {args.seed}) for {args.duration:g} s")
+            steering = "" if args.steer == "policy" else ", steering by its focus point"
+            say(f"ease sim: twin and agent running in {name} (seed {args.seed}) for {args.duration:g} s"
+                f"{steering}")
             began = time.monotonic()
             ended = _watch(started, agent, observer, began + args.duration + STOP_TIMEOUT_S)
             watched_until = time.monotonic()

@@ -122,10 +122,11 @@ def test_ease_sim_without_recording_runs_the_twin_and_the_agent_only(spawn, smal
                                                                      tmp_path: Path) -> None:
     out = tmp_path / "bare"
     sim = spawn("sim", "--duration", "5", "--json", "--no-record", "--checkpoint", str(small_checkpoint),
-                "--out", str(out), ease=True)
+                "--out", str(out), "--steer", "focus", ease=True)
     assert sim.process.wait(timeout=180) == 0, sim.stderr_text()[-3000:]
     summary = json.loads(sim.lines[-1])
     assert summary["frames"] > 0 and summary["files"] == {"rrd": None, "mcap": None}
+    assert "steering by its focus point" in sim.stderr_text(), sim.stderr_text()[-2000:]
     assert not any(out.iterdir())  # no recording, no Rerun log
     # Neither the twin's nor any other child's pybullet banner reaches the user.
     assert "pybullet build time" not in sim.stderr_text() + "\n".join(sim.lines)

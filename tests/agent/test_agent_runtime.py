@@ -106,14 +106,16 @@ def test_ease_sim_runs_an_episode_and_prints_the_summary(spawn, small_checkpoint
     assert counts["sim/ground_truth"] >= summary["camera_frames"] and counts["agent/status"] >= 1
     assert counts["base/cmd_vel"] >= summary["frames"] and "camera/color" not in counts
     # `ease eval` scores the recording as the live run was scored: the agent's output is the same,
-    # and the camera frames are those between its first status (within a second of its start) and
-    # its last.
+    # and the camera frames are those from its first command to its last: every frame it processed,
+    # within the live observer's window (which runs on while the agent shuts down: its Rerun file
+    # closing took seconds under CI's load, 255 live frames against 190 recorded).
     scored = spawn("eval", "--recording", str(mcap), "--json", ease=True)
     assert scored.process.wait(120) == 0, scored.stderr_text()
     replayed = json.loads(scored.lines[-1])
     assert replayed["frames"] == summary["frames"] and replayed["keyframes"] == summary["keyframes"]
     assert replayed["events"]["predicted"] == summary["events"]["predicted"]
-    assert 0.8 * summary["camera_frames"] <= replayed["camera_frames"] <= 1.2 * summary["camera_frames"]
+    assert summary["frames"] - 5 <= replayed["camera_frames"] <= summary["camera_frames"] + 5, \
+        (summary["frames"], replayed["camera_frames"], summary["camera_frames"])
 
 
 

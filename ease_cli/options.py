@@ -63,6 +63,16 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
                         help="a scenario of your own, as TOML (like sim_twin/scenario_files/*.toml)")
 
 
+#: `--steer` (ease agent, ease sim): who turns the base, as `ControllerConfig.steer` names it.
+STEERING = {"policy": "the learned policy", "focus": "a PID on its focus point"}
+
+
+def add_steer_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--steer", choices=tuple(STEERING), default="policy",
+                        help="who turns the base: the learned policy (default), or a PID towards the "
+                             "agent's focus point u_t (label-free; docs/control.md)")
+
+
 def parse_actions(text: str) -> tuple[str, ...]:
     """An argparse type: a comma-separated list of the people's atomic actions."""
     from sim_twin.people import ACTIONS

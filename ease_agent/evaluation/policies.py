@@ -15,8 +15,9 @@ if TYPE_CHECKING:
 LEARNED = ("ease", "hybrid", "supervised")
 BASELINES = ("mil_pid", "hog_pid", "random", "stop", "oracle_pid")
 #: Not in the default table: EASE's perception (the `ease` checkpoint's encoder and predictor,
-#: learning online) with the base turned by a PID on its focus point instead of by the learned
-#: policy. It asks how far the attention alone can track, label-free (docs/control.md).
+#: not learning at test time, as the learned rows run) with the base turned by a PID on its focus
+#: point instead of by the learned policy. It asks how far the attention alone can track,
+#: label-free (docs/control.md).
 DIAGNOSTICS = ("ease_focus_pid",)
 POLICIES = LEARNED + BASELINES
 KNOWN = POLICIES + DIAGNOSTICS
@@ -34,7 +35,8 @@ def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None
 
     if name in LEARNED or name in DIAGNOSTICS:
         focus = name == "ease_focus_pid"
-        path = (checkpoints or {}).get("ease" if focus else name) or shipped("ease" if focus else name)
+        variant = "ease" if focus else name  # the diagnostic runs the ease checkpoint
+        path = (checkpoints or {}).get(variant) or shipped(variant)
         # The encoder through ONNX Runtime, as the live agent runs it (1.8x faster than torch here).
         model = checkpoint.load(path, threads=threads, backend="onnxruntime")
         config = ControllerConfig(steer="focus") if focus else None

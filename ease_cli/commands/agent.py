@@ -6,7 +6,7 @@ import argparse
 import threading
 from pathlib import Path
 
-from ease_cli.options import BusOptions, UsageError
+from ease_cli.options import STEERING, BusOptions, UsageError, add_steer_option
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,9 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--search", action="store_true",
                         help="when the target is lost, turn where the Kalman filter says it went "
                              "instead of following the policy (docs/control.md)")
-    parser.add_argument("--steer", choices=("policy", "focus"), default="policy",
-                        help="who turns the base: the learned policy (default), or a PID towards the "
-                             "focus point u_t (label-free; docs/control.md)")
+    add_steer_option(parser)
     parser.add_argument("--stale-frame-s", type=float, default=0.3,
                         help="stop commanding motion when no frame arrived for this long")
     parser.add_argument("--threads", type=int, help="torch CPU threads")
@@ -55,9 +53,8 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
             agent = EaseAgent(node, config)
         except (CheckpointError, EncoderBackendError) as exc:
             raise UsageError(str(exc)) from None
-        steering = "the learned policy" if args.steer == "policy" else "a PID on its focus point"
-        print(f"ready: ease agent on {bus.robot} with {args.checkpoint.name}, steering by {steering}; "
-              "Ctrl-C stops", flush=True)
+        print(f"ready: ease agent on {bus.robot} with {args.checkpoint.name}, steering by "
+              f"{STEERING[args.steer]}; Ctrl-C stops", flush=True)
         try:
             agent.run(stop, args.duration)
         except KeyboardInterrupt:

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ease_cli import children
-from ease_cli.options import BusOptions, UsageError, add_scenario_options, scenario_of
+from ease_cli.options import BusOptions, UsageError, add_scenario_options, add_steer_option, scenario_of
 
 if TYPE_CHECKING:
     from ease_agent.evaluation.session import SessionObserver
@@ -38,9 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-privacy", action="store_true",
                         help="keep raw camera frames in the recording and the Rerun log "
                              "(default: keyframes only)")
-    parser.add_argument("--steer", choices=("policy", "focus"), default="policy",
-                        help="who turns the base: the learned policy (default), or a PID towards the "
-                             "agent's focus point u_t (ease agent --steer)")
+    add_steer_option(parser)
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     parser.add_argument("--no-record", action="store_true",
                         help="no recorder and no Rerun log: the twin and the agent only (what the agent "

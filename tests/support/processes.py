@@ -14,10 +14,9 @@ def pids_running(*words: str) -> list[int]:
             continue
         try:
             argv = (entry / "cmdline").read_bytes().split(b"\0")
-            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
-        except (OSError, IndexError):
+        except OSError:
             continue
-        if state != "Z" and all(word in argv for word in wanted):
+        if alive(int(entry.name)) and all(word in argv for word in wanted):
             found.append(int(entry.name))
     return found
 

@@ -9,7 +9,7 @@ from typing import Any
 from ease_agent import COMMAND_SOURCE
 from ease_agent.evaluation.boundaries import RELAXED, mean_over
 from ease_agent.evaluation.tracking import in_view_share, split_episodes, summarise, tracking_reward
-from firmware_bridge.bus.messages import AgentStatus, EventBoundary, GroundTruth
+from firmware_bridge.bus.messages import AgentStatus, EventBoundary, GroundTruth, VelocityCommand
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
 
@@ -21,39 +21,55 @@ def true_boundaries(truths: list[GroundTruth]) -> list[int]:
     return [b.frame_seq for a, b in pairs if b.action_index != a.action_index]
 
 
+def while_the_agent_commanded(truths: list[GroundTruth],
+                              commands: list[VelocityCommand]) -> list[GroundTruth]:
+    """The truths of the frames the agent was running for: stamped from its first velocity
+    command to its last (it commands every frame, and a last stop as it closes). A session's
+    twin starts before the agent and may publish on while it shuts down (a Rerun file closing
+    took seconds under load); the live observer and a recording are both cut this way, by the
+    publishers' stamps, so they score the same frames. No agent command: none (it never drove)."""
+    stamps = [c.header.stamp_ns for c in commands if c.source == COMMAND_SOURCE]
+    if not stamps:
+        return []
+    begin, end = min(stamps), max(stamps)
+    return [t for t in truths if begin <= t.header.stamp_ns <= end]
+
+
 class SessionObserver:
+    """Collects a live session from the bus while it runs; `summary` scores the frames from the
+    agent's first command to its last, as `recording_summary` scores a recording of it."""
+
     def __init__(self, node: Node) -> None:
         self._truth = node.subscribe(Topic.SIM_GROUND_TRUTH, capacity=100_000)
         self._events = node.subscribe(Topic.AGENT_EVENTS, capacity=10_000)
         self._keyframes = node.subscribe(Topic.AGENT_KEYFRAMES, capacity=10_000)
         self._status = node.subscribe(Topic.AGENT_STATUS, newest_only=True)
+        self._commands = node.subscribe(Topic.BASE_CMD_VEL, capacity=100_000)
+        #: The agent's velocity commands: they bound the frames scored.
+        self.commands: list[VelocityCommand] = []
         #: The agent's newest status on the bus (once a second): the summary's source when the
         #: agent dies without printing its final one.
         self.last_status: AgentStatus | None = None
         self.truths: list[GroundTruth] = []
         self.events: list[EventBoundary] = []
         self.keyframes = 0
-        self._scoring = False
-
-    def start(self) -> None:
-        """From now on the session counts: what arrived before is dropped."""
-        while self._truth.recv(0) is not None:
-            pass
-        self._scoring = True
 
     def pump(self, timeout: float) -> None:
         first = self._truth.recv(timeout)
         for item in [first, *iter(lambda: self._truth.recv(0), None)]:
-            if item is not None and self._scoring:
+            if item is not None:
                 self.truths.append(item.message)
         self.events += [i.message for i in iter(lambda: self._events.recv(0), None)]
         self.keyframes += sum(1 for _ in iter(lambda: self._keyframes.recv(0), None))
+        self.commands += [c for c in (i.message for i in iter(lambda: self._commands.recv(0), None))
+                          if c.source == COMMAND_SOURCE]
         if (status := self._status.recv(0)) is not None:
             self.last_status = status.message
 
     def summary(self, status: AgentStatus, rrd: Path | None, mcap: Path | None = None) -> dict[str, Any]:
-        return session_summary(self.truths, self.events, self.keyframes, status,
-                               {"rrd": str(rrd) if rrd else None, "mcap": str(mcap) if mcap else None})
+        truths = while_the_agent_commanded(self.truths, self.commands)
+        files = {"rrd": str(rrd) if rrd else None, "mcap": str(mcap) if mcap else None}
+        return session_summary(truths, self.events, self.keyframes, status, files)
 
 
 def session_summary(truths: list[GroundTruth], events: list[EventBoundary], keyframes: int,
@@ -99,12 +115,16 @@ def recording_summary(path: Path) -> dict[str, Any]:
     if not statuses:
         raise ValueError(f"{path} holds no {Topic.AGENT_STATUS.value}: the agent was not running")
     # Score the frames the agent was running for, as the live observer does (the recording
-    # usually starts earlier, with the twin, and may go on after the agent stopped): from its
-    # first command to its last (it commands every frame). Its status comes once a second, so
-    # the first and last status cut up to a second off each end (a fifth of a 10-s session).
-    commands = [t for t, m in found[Topic.BASE_CMD_VEL.value] if m.source == COMMAND_SOURCE]
-    begin, end = (commands[0], commands[-1]) if commands else (statuses[0][0], statuses[-1][0])
-    truths = [m for t, m in found[Topic.SIM_GROUND_TRUTH.value] if begin <= t <= end]
+    # usually starts earlier, with the twin, and may go on after the agent stopped). Without
+    # its commands (a recording of other topics), from its first status to its last: they come
+    # once a second, so up to a second goes off each end.
+    commands = [m for _, m in found[Topic.BASE_CMD_VEL.value]]
+    truths = [m for _, m in found[Topic.SIM_GROUND_TRUTH.value]]
+    if any(c.source == COMMAND_SOURCE for c in commands):
+        truths = while_the_agent_commanded(truths, commands)
+    else:
+        begin, end = statuses[0][0], statuses[-1][0]
+        truths = [m for t, m in found[Topic.SIM_GROUND_TRUTH.value] if begin <= t <= end]
     if not truths:
         raise ValueError(f"{path} holds no {Topic.SIM_GROUND_TRUTH.value} while the agent ran: it was not "
                          "recorded from the twin, so there is no ground truth to score against")

@@ -98,7 +98,6 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
             agent = children.spawn("agent", agent_command)
             started.append(agent)
             agent.wait_ready(START_TIMEOUT_S, "the agent")
-            observer.start()  # score from the moment the agent is up
             name = getattr(scenario, "name", scenario)
             steering = "" if args.steer == "policy" else ", steering by its focus point"
             say(f"ease sim: twin and agent running in {name} (seed {args.seed}) for {args.duration:g} s"

@@ -85,7 +85,9 @@ def test_ease_sim_runs_an_episode_and_prints_the_summary(spawn, small_checkpoint
     assert sim.process.wait(timeout=280) == 0, sim.stderr_text()[-3000:]
     summary = json.loads(sim.lines[-1])
     assert summary["frames"] > 0 and summary["fps"] > 0
-    assert summary["camera_frames"] >= summary["frames"]
+    # Every frame the agent processed was scored, bar the first (its truth is stamped just before
+    # the agent's first command, which opens the scored window).
+    assert summary["camera_frames"] >= summary["frames"] - 1
     assert set(summary["latency_ms"]) == {"p50", "p99"} and summary["latency_ms"]["p99"] >= \
         summary["latency_ms"]["p50"] > 0
     assert set(summary["events"]) == {"predicted", "ground_truth", "f1_relaxed"}
@@ -106,15 +108,16 @@ def test_ease_sim_runs_an_episode_and_prints_the_summary(spawn, small_checkpoint
     assert counts["sim/ground_truth"] >= summary["camera_frames"] and counts["agent/status"] >= 1
     assert counts["base/cmd_vel"] >= summary["frames"] and "camera/color" not in counts
     # `ease eval` scores the recording as the live run was scored: the agent's output is the same,
-    # and the camera frames are those from its first command to its last: every frame it processed,
-    # within the live observer's window (which runs on while the agent shuts down: its Rerun file
-    # closing took seconds under CI's load, 255 live frames against 190 recorded).
+    # and both count the camera frames stamped from the agent's first command to its last, however
+    # long its shut-down takes (its Rerun file closing took seconds under CI's load: the live count
+    # used to run on to 255 frames against 190 recorded). A few frames of slack for the recorder's
+    # start, which may trail the agent's first command.
     scored = spawn("eval", "--recording", str(mcap), "--json", ease=True)
     assert scored.process.wait(120) == 0, scored.stderr_text()
     replayed = json.loads(scored.lines[-1])
     assert replayed["frames"] == summary["frames"] and replayed["keyframes"] == summary["keyframes"]
     assert replayed["events"]["predicted"] == summary["events"]["predicted"]
-    assert summary["frames"] - 5 <= replayed["camera_frames"] <= summary["camera_frames"] + 5, \
+    assert summary["frames"] - 5 <= replayed["camera_frames"] <= summary["camera_frames"], \
         (summary["frames"], replayed["camera_frames"], summary["camera_frames"])
 
 

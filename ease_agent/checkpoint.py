@@ -91,11 +91,12 @@ def save(path: Path, model: AgentModel, compact: bool = False) -> None:
     temporary.replace(path)  # never leave a half-written checkpoint under the real name
 
 
-def load(path: Path, *, learn: bool = False, threads: int | None = None,
+def load(path: Path | str, *, learn: bool = False, threads: int | None = None,
          encoder_weights: str | None = None, backend: str = "torch") -> AgentModel:
     """The agent stored in `path`. `encoder_weights` overrides the stored source (for example a
     state-dict file of ImageNet weights on a machine that has one); `backend` runs the encoder
     with torch or ONNX Runtime."""
+    path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint {path} does not exist; train one with `ease train` or use the "
                               "shipped default")

@@ -95,6 +95,10 @@ MODELS = {m.name: m for m in (LOCOBOT_WX250S, LOCOBOT_WX200)}
 #: The LoCoBot's camera, a RealSense D435 on the pan/tilt head: its colour stream's field of view.
 #: The twin renders with it and the agent's steering turns image columns into bearings with it.
 D435_HFOV_DEG = 69.0
+#: Floor to the D435's optical centre with the head level (the twin's mast is built to it; a
+#: test holds them together). With it the agent's focus steering turns an image row into a
+#: distance along the floor.
+D435_HEIGHT_M = 0.634
 
 #: The Bus Watchdog is never shorter than this many read periods: one late read must not stop
 #: the arm.

@@ -12,7 +12,7 @@ import numpy as np
 from ease_agent.checkpoint import AgentModel
 from ease_agent.control.dqn import QPolicy
 from ease_agent.control.primitives import INDEX, Primitive
-from ease_agent.control.steering import EXPECTED_DISTANCE_M, PidConfig, Steering, bearing_of
+from ease_agent.control.steering import EXPECTED_DISTANCE_M, PidConfig, Steering, bearing_of, distance_of
 from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
 from ease_agent.perception.pipeline import PerceptionResult
 
@@ -29,6 +29,9 @@ class ControllerConfig:
     #: map's own argmax; no distance estimate, so it turns and backs off the bumper only).
     steer: Literal["policy", "focus"] = "policy"
     focus_pid: PidConfig = field(default_factory=PidConfig)
+    #: The focus PID also keeps the distance, read from the focus point's row (`distance_of`:
+    #: the nearer the person, the higher their chest in the image); off, it only turns.
+    focus_distance: bool = True
 
     def __post_init__(self) -> None:
         if self.steer not in ("policy", "focus"):
@@ -73,7 +76,7 @@ class EaseController:
         focus = result.attention
         self.target.update(focus.point if focus else None, focus.alpha if focus else None)
         if self.config.steer == "focus":
-            self._held = self._towards_focus(width, bumper)
+            self._held = self._towards_focus(width, height, bumper)
         elif self._frames % self.action_repeat == 0:
             self._held = self.policy.act(result.features, result.alpha)
         self._frames += 1
@@ -83,12 +86,14 @@ class EaseController:
             action = INDEX["turn_left"] if self.target.point[0] < width / 2 else INDEX["turn_right"]
         return Decision(action, self.primitives[action], result, searching)
 
-    def _towards_focus(self, width: int, bumper: bool) -> int:
+    def _towards_focus(self, width: int, height: int, bumper: bool) -> int:
         """The focus PID's primitive: stand until the filter has a first focus, then turn towards
-        the filtered u_t, at the reward's distance as far as the PID knows (it cannot see how far
-        the person is), backing away while the bumper is pressed."""
+        the filtered u_t and keep the distance its row says (or, without `focus_distance`, take
+        the person to be at the reward's distance), backing away while the bumper is pressed."""
         assert self.target is not None
         if not self.target.started:
             return INDEX["stop"]
-        return self.steering.steer(bearing_of(self.target.point[0], width), EXPECTED_DISTANCE_M, bumper)
+        x, y = self.target.point
+        distance = distance_of(y, width, height) if self.config.focus_distance else EXPECTED_DISTANCE_M
+        return self.steering.steer(bearing_of(x, width), distance, bumper)
 

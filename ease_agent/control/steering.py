@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drivers.locobot.robots import D435_HFOV_DEG
+from drivers.locobot.robots import D435_HEIGHT_M, D435_HFOV_DEG
 from ease_agent.control.primitives import PRIMITIVES, Primitive
 from ease_agent.evaluation.tracking import EXPECTED_DISTANCE_M  # d*: the distance the reward asks for
 
@@ -63,6 +63,26 @@ def focal_px(width: int) -> float:
 def bearing_of(x: float, width: int) -> float:
     """The bearing (rad, left positive) of image column `x` through a pinhole camera."""
     return math.atan2(width / 2 - x, focal_px(width))
+
+
+#: Where the error map's peak sits on a person, above the floor: the chest of an adult, where the
+#: arms swing and the body turns (a prior on people, not a measurement of the twin's).
+ATTENDED_HEIGHT_M = 1.2
+#: The range a focus row is read as: beyond these the row says only "far" or "near".
+FOCUS_RANGE_M = (0.5, 6.0)
+
+
+def distance_of(y: float, width: int, height: int) -> float:
+    """How far along the floor a person is whose focus point is at image row `y`, through the
+    level pinhole camera at the D435's height, taking the point to be at ATTENDED_HEIGHT_M: the
+    nearer the person, the higher in the image their chest. Clamped to FOCUS_RANGE_M (at or
+    below the horizon the row says only "far")."""
+    near, far = FOCUS_RANGE_M
+    above = math.atan2(height / 2 - y, focal_px(width))
+    rise = ATTENDED_HEIGHT_M - D435_HEIGHT_M
+    if above <= math.atan2(rise, far):
+        return far
+    return max(rise / math.tan(above), near)
 
 
 class Steering:

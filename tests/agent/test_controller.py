@@ -5,6 +5,7 @@ after them; no label anywhere. Beside it the same episode with the robot standin
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from ease_agent.control.primitives import INDEX
 from ease_agent.evaluation.baselines import StopPolicy
 from ease_agent.evaluation.episodes import ControllerPolicy, run_episodes
 from ease_agent.models import shipped
+from sim_twin import scenarios
 
 # Learns, trains or compares learned behaviour: the suite runs it again under other CPU kernels.
 pytestmark = pytest.mark.learning
@@ -48,6 +50,7 @@ def test_focus_steering_turns_after_a_person_walking_across_the_view(model, head
 
 def test_focus_steering_stands_until_it_has_a_focus_and_backs_off_a_pressed_bumper(model) -> None:  # type: ignore[no-untyped-def]
     controller = EaseController(model, ControllerConfig(steer="focus"))
+    controller.reset()  # a new stream: the module's model (its perception) served the tests before
     rng = np.random.default_rng(0)
     first = controller.decide(rng.integers(0, 255, (224, 224, 3), dtype=np.uint8))
     assert first.action == INDEX["stop"]  # perception has no error map before its second frame
@@ -55,6 +58,34 @@ def test_focus_steering_stands_until_it_has_a_focus_and_backs_off_a_pressed_bump
         decision = controller.decide(rng.integers(0, 255, (224, 224, 3), dtype=np.uint8), bumper=True)
     assert controller.target is not None and controller.target.started
     assert decision.primitive.linear < 0
+
+
+def stands_at(policy, distance: float):  # type: ignore[no-untyped-def]
+    """The person starts `distance` straight ahead and waves there (moving, so the error map
+    has them, but going nowhere)."""
+    room = scenarios.resolve("room")
+    scenario = replace(room, target=replace(room.target, start_distance=(distance, distance),
+                                            start_bearing_deg=0.0))
+    return run_episodes(policy, scenario, [11], max_steps=FRAMES, target_actions=("wave",))[0]
+
+
+def gap(trace) -> float:  # type: ignore[no-untyped-def]
+    (rx, ry, _), (tx, ty, _) = trace.robot[-1], trace.target[-1]
+    return math.hypot(tx - rx, ty - ry)
+
+
+@pytest.mark.timeout(600)
+def test_focus_steering_closes_in_on_a_far_person_backs_off_a_near_one_and_holds_between(model) -> None:  # type: ignore[no-untyped-def]
+    def focus(keep_distance: bool = True) -> ControllerPolicy:
+        config = ControllerConfig(steer="focus", focus_distance=keep_distance)
+        return ControllerPolicy("ease_focus_pid", EaseController(model, config))
+
+    far, far_turning = stands_at(focus(), 4.5), stands_at(focus(False), 4.5)
+    near, too_near = stands_at(focus(), 2.5), stands_at(focus(), 1.6)
+    assert gap(far) < gap(far_turning) - 0.8, (gap(far), gap(far_turning))
+    assert gap(far) < 3.6 and far.score.reward > far_turning.score.reward
+    assert abs(gap(near) - 2.5) < 0.6, gap(near)  # neither drove into the person nor fled
+    assert gap(too_near) > 2.0, gap(too_near)  # the chest high in the image: it backed off
 
 
 def test_the_policy_drives_by_default_and_a_bad_steer_is_refused(model) -> None:  # type: ignore[no-untyped-def]

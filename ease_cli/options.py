@@ -69,8 +69,9 @@ STEERING = {"policy": "the learned policy", "focus": "a PID on its focus point"}
 
 def add_steer_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steer", choices=tuple(STEERING), default="policy",
-                        help="who turns the base: the learned policy (default), or a PID towards the "
-                             "agent's focus point u_t (label-free; docs/control.md)")
+                        help="who drives the base: the learned policy (default), or a PID on the agent's "
+                             "focus point u_t, its bearing and the distance its row says (label-free; "
+                             "docs/control.md)")
 
 
 def parse_actions(text: str) -> tuple[str, ...]:

@@ -25,8 +25,8 @@ class ControllerConfig:
     #: made explicit. Off by default: with this encoder the lost signal is unreliable (docs/control.md).
     search_when_lost: bool = False
     #: Who drives the base: the learned LSTM-QVal policy ("policy", the paper's agent), or a PID
-    #: turning towards the Kalman-filtered focus point u_t ("focus": still no label, the error
-    #: map's own argmax; no distance estimate, so it turns and backs off the bumper only).
+    #: on the Kalman-filtered focus point u_t ("focus": still no label, the error map's own
+    #: argmax; its column gives the bearing, its row the distance, and it backs off the bumper).
     steer: Literal["policy", "focus"] = "policy"
     focus_pid: PidConfig = field(default_factory=PidConfig)
     #: The focus PID also keeps the distance, read from the focus point's row (`distance_of`:

@@ -1,6 +1,8 @@
 """The EASE controller's steering by its own focus point (`ControllerConfig.steer = "focus"`): the
 shipped checkpoint's perception in the twin, a person walking across the view, and the PID turning
-after them; no label anywhere. Beside it the same episode with the robot standing still."""
+after them; a person far off, at the reward's distance and too near, and the PID keeping the
+distance the focus row says; no label anywhere. Beside them the robot standing still or only
+turning."""
 
 from __future__ import annotations
 

@@ -21,17 +21,22 @@ def true_boundaries(truths: list[GroundTruth]) -> list[int]:
     return [b.frame_seq for a, b in pairs if b.action_index != a.action_index]
 
 
-def while_the_agent_commanded(truths: list[GroundTruth],
-                              commands: list[VelocityCommand]) -> list[GroundTruth]:
+def agent_stamps(commands: list[VelocityCommand]) -> list[int]:
+    """The header stamps of the agent's own velocity commands among `commands` (a teleop or
+    another commander on the same topic does not count)."""
+    return [c.header.stamp_ns for c in commands if c.source == COMMAND_SOURCE]
+
+
+def while_the_agent_commanded(truths: list[GroundTruth], command_stamps: list[int]) -> list[GroundTruth]:
     """The truths of the frames the agent was running for: stamped from its first velocity
-    command to its last (it commands every frame, and a last stop as it closes). A session's
-    twin starts before the agent and may publish on while it shuts down (a Rerun file closing
-    took seconds under load); the live observer and a recording are both cut this way, by the
-    publishers' stamps, so they score the same frames. No agent command: none (it never drove)."""
-    stamps = [c.header.stamp_ns for c in commands if c.source == COMMAND_SOURCE]
-    if not stamps:
+    command to its last (`agent_stamps`; it commands every frame, and a last stop as it closes).
+    A session's twin starts before the agent and may publish on while it shuts down (a Rerun
+    file closing took seconds under load); the live observer and a recording are both cut this
+    way, by the publishers' stamps, so they score the same frames. No agent command: none (it
+    never drove)."""
+    if not command_stamps:
         return []
-    begin, end = min(stamps), max(stamps)
+    begin, end = min(command_stamps), max(command_stamps)
     return [t for t in truths if begin <= t.header.stamp_ns <= end]
 
 
@@ -45,8 +50,8 @@ class SessionObserver:
         self._keyframes = node.subscribe(Topic.AGENT_KEYFRAMES, capacity=10_000)
         self._status = node.subscribe(Topic.AGENT_STATUS, newest_only=True)
         self._commands = node.subscribe(Topic.BASE_CMD_VEL, capacity=100_000)
-        #: The agent's velocity commands: they bound the frames scored.
-        self.commands: list[VelocityCommand] = []
+        #: The stamps of the agent's velocity commands: they bound the frames scored.
+        self.command_stamps: list[int] = []
         #: The agent's newest status on the bus (once a second): the summary's source when the
         #: agent dies without printing its final one.
         self.last_status: AgentStatus | None = None
@@ -61,13 +66,12 @@ class SessionObserver:
                 self.truths.append(item.message)
         self.events += [i.message for i in iter(lambda: self._events.recv(0), None)]
         self.keyframes += sum(1 for _ in iter(lambda: self._keyframes.recv(0), None))
-        self.commands += [c for c in (i.message for i in iter(lambda: self._commands.recv(0), None))
-                          if c.source == COMMAND_SOURCE]
+        self.command_stamps += agent_stamps([i.message for i in iter(lambda: self._commands.recv(0), None)])
         if (status := self._status.recv(0)) is not None:
             self.last_status = status.message
 
     def summary(self, status: AgentStatus, rrd: Path | None, mcap: Path | None = None) -> dict[str, Any]:
-        truths = while_the_agent_commanded(self.truths, self.commands)
+        truths = while_the_agent_commanded(self.truths, self.command_stamps)
         files = {"rrd": str(rrd) if rrd else None, "mcap": str(mcap) if mcap else None}
         return session_summary(truths, self.events, self.keyframes, status, files)
 
@@ -118,10 +122,9 @@ def recording_summary(path: Path) -> dict[str, Any]:
     # usually starts earlier, with the twin, and may go on after the agent stopped). Without
     # its commands (a recording of other topics), from its first status to its last: they come
     # once a second, so up to a second goes off each end.
-    commands = [m for _, m in found[Topic.BASE_CMD_VEL.value]]
-    truths = [m for _, m in found[Topic.SIM_GROUND_TRUTH.value]]
-    if any(c.source == COMMAND_SOURCE for c in commands):
-        truths = while_the_agent_commanded(truths, commands)
+    stamps = agent_stamps([m for _, m in found[Topic.BASE_CMD_VEL.value]])
+    if stamps:
+        truths = while_the_agent_commanded([m for _, m in found[Topic.SIM_GROUND_TRUTH.value]], stamps)
     else:
         begin, end = statuses[0][0], statuses[-1][0]
         truths = [m for t, m in found[Topic.SIM_GROUND_TRUTH.value] if begin <= t <= end]

@@ -7,7 +7,7 @@ from __future__ import annotations
 import dataclasses
 
 from ease_agent import COMMAND_SOURCE
-from ease_agent.evaluation.session import while_the_agent_commanded
+from ease_agent.evaluation.session import agent_stamps, while_the_agent_commanded
 from firmware_bridge.bus.messages import GroundTruth, Header, VelocityCommand
 from firmware_bridge.bus.topics import Topic
 from tests.support.samples import sample_messages
@@ -27,9 +27,9 @@ def test_only_the_frames_between_the_agents_first_and_last_command_count() -> No
     # Another commander (a teleop, the twin's own stop) before and after the agent does not widen it.
     commands = [_command(2, "teleop"), *(_command(s, COMMAND_SOURCE) for s in (40, 10, 25, 90)),
                 _command(97, "teleop")]
-    kept = while_the_agent_commanded(truths, commands)
+    kept = while_the_agent_commanded(truths, agent_stamps(commands))
     assert [t.frame_seq for t in kept] == list(range(10, 91))
 
 
 def test_no_agent_command_scores_no_frame() -> None:
-    assert while_the_agent_commanded(_truths(range(0, 10)), [_command(5, "teleop")]) == []
+    assert while_the_agent_commanded(_truths(range(0, 10)), agent_stamps([_command(5, "teleop")])) == []

@@ -65,13 +65,15 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
 
 #: `--steer` (ease agent, ease sim): who turns the base, as `ControllerConfig.steer` names it.
 STEERING = {"policy": "the learned policy", "focus": "a PID on its focus point"}
+#: The command line's default: the focus PID keeps the person in view where the learned policy
+#: does not yet (docs/control.md "Steering by the focus point"); neither reads a label at run time.
+DEFAULT_STEERING = "focus"
 
 
 def add_steer_option(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--steer", choices=tuple(STEERING), default="policy",
-                        help="who drives the base: the learned policy (default), or a PID on the agent's "
-                             "focus point u_t, its bearing and the distance its row says (label-free; "
-                             "docs/control.md)")
+    parser.add_argument("--steer", choices=tuple(STEERING), default=DEFAULT_STEERING,
+                        help="who drives the base: a PID on the agent's focus point u_t, its bearing and "
+                             "the distance its row says (default), or the learned policy (docs/control.md)")
 
 
 def parse_actions(text: str) -> tuple[str, ...]:

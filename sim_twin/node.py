@@ -58,6 +58,10 @@ class TwinConfig:
     #: and arm topics (the drivers publish them).
     kobuki_link: Path | None = None
     dynamixel_link: Path | None = None
+    #: Real time: the people stand still, their scripts waiting, until the first velocity
+    #: command on the bus, so an agent that takes seconds to load starts where its episode does
+    #: (`ease sim`; a lock-step twin waits for the agent anyway).
+    hold_people_until_command: bool = False
 
 
 class Every:
@@ -97,6 +101,10 @@ class TwinNode:
         self.frame_rate = RateMeter()
         self.behind = False
         self.lock = threading.Lock()
+        # Its own subscription: in device mode the drivers, not the twin, take the commands.
+        self._first_command = (node.subscribe(Topic.BASE_CMD_VEL, newest_only=True)
+                               if config.hold_people_until_command and not config.lockstep else None)
+        self.world.people_held = self._first_command is not None
         self.devices: TwinDevices | None = None
         if config.kobuki_link is not None and config.dynamixel_link is not None:
             self.devices = TwinDevices(self.world, config.kobuki_link, config.dynamixel_link).start()
@@ -124,6 +132,9 @@ class TwinNode:
     # -- one tick of simulated time --------------------------------------------------------------
 
     def tick(self) -> None:
+        if self._first_command is not None and self._first_command.recv(0) is not None:
+            self.world.people_held, self._first_command = False, None
+            log.info("first velocity command: the people start (held %.1f s)", self.world.held_s)
         with self.lock:
             if self.devices is not None:  # the drivers command the robot through the firmware
                 self.devices.apply()

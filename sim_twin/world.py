@@ -4,6 +4,7 @@ an episode repeats exactly."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 import tempfile
@@ -89,6 +90,9 @@ class TwinWorld:
         self._textures = tempfile.TemporaryDirectory(prefix="ease-twin-")
         self.time = 0.0
         self._pending = 0.0  # simulated time asked for but not yet stepped (under one physics step)
+        #: While True the people stand where they are and their scripts wait (`hold_people`).
+        self.people_held = False
+        self.held_s = 0.0  # simulated seconds the people were held: their scripts run this late
         self._occupied: list[tuple[float, float, float]] = []  # (x, y, radius) kept clear
         self.clutter_left_out = 0
         self._build_room()
@@ -268,16 +272,20 @@ class TwinWorld:
     # -- running ---------------------------------------------------------------------------
 
     def step(self, dt: float) -> None:
-        """Advance the world by `dt` seconds: actors along their scripts, then the physics."""
+        """Advance the world by `dt` seconds: actors along their scripts (unless `people_held`),
+        then the physics."""
         self._pending += dt
         substeps = int(self._pending * PHYSICS_HZ + 1e-9)
         self._pending -= substeps / PHYSICS_HZ
         for _ in range(substeps):
-            x, y, _ = self.robot.pose()
-            for crosser in self.crossers:
-                crosser.plan((x, y), (self.target.x, self.target.y))
-            for person in (self.target, *self.distractors):
-                person.update(1.0 / PHYSICS_HZ, keep_clear=(x, y, PERSON_CLEARANCE))
+            if self.people_held:
+                self.held_s += 1.0 / PHYSICS_HZ
+            else:
+                x, y, _ = self.robot.pose()
+                for crosser in self.crossers:
+                    crosser.plan((x, y), (self.target.x, self.target.y))
+                for person in (self.target, *self.distractors):
+                    person.update(1.0 / PHYSICS_HZ, keep_clear=(x, y, PERSON_CLEARANCE))
             self.client.stepSimulation()
         self.time += substeps / PHYSICS_HZ
 
@@ -342,9 +350,12 @@ class TwinWorld:
         bearing = math.atan2(math.sin(math.atan2(dy, dx) - axis), math.cos(math.atan2(dy, dx) - axis))
         box = self._project_box(*self.target.aabb())
         in_view = box is not None and abs(bearing) < math.radians(D435_HFOV_DEG / 2 + 10)
+        # The script's times in world time: a held script runs `held_s` late.
+        span = self.target.current()
         return Truth(time=self.time, robot=(x, y, yaw), target=target, distance=math.hypot(dx, dy),
-                     bearing=bearing, in_view=in_view,
-                     box=box, action=self.target.current(), boundaries=self.target.script.boundaries())
+                     bearing=bearing, in_view=in_view, box=box,
+                     action=dataclasses.replace(span, start=span.start + self.held_s),
+                     boundaries=[b + self.held_s for b in self.target.script.boundaries()])
 
     # -- the base's sensors -----------------------------------------------------------------
 

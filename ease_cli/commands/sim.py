@@ -81,7 +81,9 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
                 recorder.wait_ready(START_TIMEOUT_S, "the recorder")
             chosen = ["--scenario-file", str(args.scenario_file)] if args.scenario_file else [
                 "--scenario", args.scenario]
-            twin_command = _python("twin", *chosen, "--seed", str(args.seed), *bus_args)
+            # The people wait for the agent's first command: it loads torch for seconds after the
+            # twin is up, and would otherwise start a scene already under way.
+            twin_command = _python("twin", *chosen, "--seed", str(args.seed), "--hold-people", *bus_args)
             twin = children.spawn("twin", twin_command, ready_prefix="ease twin:")
             started.append(twin)
             twin.wait_ready(START_TIMEOUT_S, "the twin")
@@ -93,15 +95,14 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
                 agent_command += ["--threads", str(args.threads)]
             if args.no_privacy:
                 agent_command.append("--no-privacy")
-            if args.steer != "policy":
-                agent_command += ["--steer", args.steer]
+            agent_command += ["--steer", args.steer]
             agent = children.spawn("agent", agent_command)
             started.append(agent)
             agent.wait_ready(START_TIMEOUT_S, "the agent")
             name = getattr(scenario, "name", scenario)
-            steering = "" if args.steer == "policy" else ", steering by its focus point"
+            steering = "its focus point" if args.steer == "focus" else "its policy"
             say(f"ease sim: twin and agent running in {name} (seed {args.seed}) for {args.duration:g} s"
-                f"{steering}")
+                f", steering by {steering}")
             began = time.monotonic()
             ended = _watch(started, agent, observer, began + args.duration + STOP_TIMEOUT_S)
             watched_until = time.monotonic()

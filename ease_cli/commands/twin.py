@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lockstep", action="store_true",
                         help="advance one frame per velocity command instead of in real time")
     parser.add_argument("--duration", type=float, help="stop after this many simulated seconds")
+    parser.add_argument("--hold-people", action="store_true",
+                        help="the people stand still until the first velocity command, so a slow-starting "
+                             "agent begins with the episode (what `ease sim` uses)")
     parser.add_argument("--clutter-scale", type=float, help="scale the scenario's clutter")
     parser.add_argument("--distractors", type=int, help="number of distractor people")
     parser.add_argument("--target-bearing", type=_radians, metavar="DEG",
@@ -54,6 +57,9 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
 
     if args.devices and args.lockstep:
         raise UsageError("--lockstep cannot go with --devices: the drivers run in real time")
+    if args.hold_people and args.lockstep:
+        raise UsageError("--hold-people is for real time: a lock-step twin waits for the first "
+                         "command anyway")
     scenario = scenario_of(args.scenario, args.scenario_file)
     width, height = args.size
     world = WorldConfig(scenario=scenario, seed=args.seed, width=width, height=height,
@@ -61,13 +67,15 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
                         target_bearing=args.target_bearing, target_heading=args.target_heading,
                         target_actions=args.target_actions)
     config = TwinConfig(world=world,
-                        fps=args.fps, lockstep=args.lockstep,
+                        fps=args.fps, lockstep=args.lockstep, hold_people_until_command=args.hold_people,
                         kobuki_link=args.kobuki_link if args.devices else None,
                         dynamixel_link=args.dynamixel_link if args.devices else None)
     stop = threading.Event()
     with Node("twin", robot=bus.robot, profile=bus.session_profile()) as node:
         twin = TwinNode(node, config)
         mode = "lock-step" if args.lockstep else "real time"
+        if args.hold_people:
+            mode += ", people still until the first velocity command"
         if args.devices:
             mode += f", devices on {args.kobuki_link} and {args.dynamixel_link}"
         name = scenario if isinstance(scenario, str) else f"{scenario.name} ({args.scenario_file})"

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 import pytest
-from waiting import publish_for, wait_for
+from waiting import collect, publish_for, wait_for
 
 from firmware_bridge.bus.messages import (
     BaseSensors,
@@ -96,11 +97,35 @@ def test_lockstep_advances_only_when_commanded(spawn, profile) -> None:
         assert all(abs(step - 1000 / 30) < 5 for step in steps_ms), steps_ms
 
 
+def test_held_people_wait_for_the_first_velocity_command(spawn, profile) -> None:
+    """`--hold-people` (what `ease sim` runs): a person whose script is all walking stands still
+    while nothing commands the base, its first action starting "now" on every frame; the first
+    command starts the script, and from then its start is fixed."""
+    spawn("twin", "--hold-people", "--target-actions", "walk", "--duration", "120", ease=True)
+    with Node("agent_stand_in", profile=profile) as node:
+        truths = node.subscribe(Topic.SIM_GROUND_TRUTH, capacity=1024)
+        assert truths.recv(timeout=60) is not None
+        held = collect(truths, 2.0)
+        assert len(held) > 10
+        assert {(t.target.x, t.target.y) for t in held} == {(held[0].target.x, held[0].target.y)}
+        assert {t.action_index for t in held} == {0}
+        assert held[-1].action_start_ns - held[0].action_start_ns > 1e9  # the script waits
+        publish_for(node.publisher(Topic.BASE_CMD_VEL), VelocityCommand(linear_x=0.0, angular_z=0.0), 2.0)
+        walking = collect(truths, 1.0)
+    assert walking
+    walked = math.hypot(walking[-1].target.x - held[0].target.x, walking[-1].target.y - held[0].target.y)
+    assert walked > 0.2, walked
+    starts = {t.action_start_ns for t in walking if t.action_index == 0}
+    assert len(starts) <= 1 and all(start > held[-1].action_start_ns for start in starts)
+
+
 def test_bad_twin_options_are_explained(spawn) -> None:
     bad = spawn("twin", "--scenario", "moon", ease=True)
     assert bad.process.wait(60) == 2 and "unknown scenario 'moon'" in bad.stderr_text()
     both = spawn("twin", "--devices", "--lockstep", ease=True)
     assert both.process.wait(60) == 2 and "cannot go with --devices" in both.stderr_text()
+    held = spawn("twin", "--hold-people", "--lockstep", ease=True)
+    assert held.process.wait(60) == 2 and "--hold-people is for real time" in held.stderr_text()
 
 
 def test_device_mode_lets_the_real_drivers_move_the_simulated_robot(spawn, start_driver, profile,

@@ -13,14 +13,12 @@ if TYPE_CHECKING:
     from ease_agent.evaluation.episodes import Policy
 
 LEARNED = ("ease", "hybrid", "supervised")
+#: EASE's perception (the `ease` checkpoint's encoder and predictor, not learning at test time,
+#: as the learned rows run) with the base turned by a PID on its focus point instead of by the
+#: learned policy: what `ease agent` and `ease sim` steer by by default (docs/control.md).
+FOCUS_STEERED = ("ease_focus_pid",)
 BASELINES = ("mil_pid", "hog_pid", "random", "stop", "oracle_pid")
-#: Not in the default table: EASE's perception (the `ease` checkpoint's encoder and predictor,
-#: not learning at test time, as the learned rows run) with the base turned by a PID on its focus
-#: point instead of by the learned policy. It asks how far the attention alone can track,
-#: label-free (docs/control.md).
-DIAGNOSTICS = ("ease_focus_pid",)
-POLICIES = LEARNED + BASELINES
-KNOWN = POLICIES + DIAGNOSTICS
+POLICIES = LEARNED + FOCUS_STEERED + BASELINES
 
 
 def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None,
@@ -33,7 +31,7 @@ def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None
     from ease_agent.evaluation.detector_pid import HogPid
     from ease_agent.evaluation.episodes import ControllerPolicy
 
-    if name in LEARNED or name in DIAGNOSTICS:
+    if name in LEARNED or name in FOCUS_STEERED:
         focus = name == "ease_focus_pid"
         variant = "ease" if focus else name  # the diagnostic runs the ease checkpoint
         path = (checkpoints or {}).get(variant) or shipped(variant)
@@ -51,4 +49,4 @@ def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None
         return OraclePid()
     if name == "random":
         return RandomPolicy(seed)
-    raise ValueError(f"unknown policy {name!r}; known: {', '.join(KNOWN)}")
+    raise ValueError(f"unknown policy {name!r}; known: {', '.join(POLICIES)}")

@@ -193,8 +193,10 @@ def write_report(out: Path, command: str, config: dict[str, Any], details: dict[
         f"{config['horizons']['advat']}); {_took(config, seconds)}.\n",
         PAPER_NOTE + "\n",
         "Policies: `ease`, `hybrid`, `supervised` are the trained checkpoints (their segmentation is "
-        "perception's L_E stream under each detector); `mil_pid` is OpenCV's MIL tracker initialised on "
-        "the person's true box in the first frame plus a PID; `hog_pid` OpenCV's HOG people detector on "
+        "perception's L_E stream under each detector); `ease_focus_pid` is the `ease` checkpoint's "
+        "perception with a PID on its own focus point instead of its policy (what `ease sim` steers "
+        "by); `mil_pid` is OpenCV's MIL tracker initialised on the person's true box in the first frame "
+        "plus a PID; `hog_pid` OpenCV's HOG people detector on "
         "every frame plus the same PID, with no ground truth at all; `random` a uniformly random "
         "primitive; `stop` never moves; `oracle_pid` a PID on the twin's true bearing and distance "
         "(the upper bound).\n",

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from ease_agent.evaluation.episodes import EpisodeTrace, run_episodes
-from ease_agent.evaluation.policies import KNOWN, POLICIES, make_policy
+from ease_agent.evaluation.policies import POLICIES, make_policy
 from ease_agent.evaluation.store import Key
 from ease_agent.evaluation.tracking import MAX_STEPS, SESSION_STEPS, Horizon
 from sim_twin.scenarios import SCENARIOS, Scenario
@@ -46,9 +46,9 @@ class EvalConfig:
     extra_scenarios: tuple[Scenario, ...] = ()
 
     def __post_init__(self) -> None:
-        unknown = [p for p in self.policies if p not in KNOWN]
+        unknown = [p for p in self.policies if p not in POLICIES]
         if unknown:
-            raise ValueError(f"unknown policies {unknown}; known: {', '.join(KNOWN)}")
+            raise ValueError(f"unknown policies {unknown}; known: {', '.join(POLICIES)}")
         clashing = [s.name for s in self.extra_scenarios if s.name in SCENARIOS]
         if clashing:
             raise ValueError(f"scenario file(s) named {clashing}: a built-in scenario has that name; rename "

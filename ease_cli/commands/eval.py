@@ -32,12 +32,11 @@ def _checkpoint(text: str) -> tuple[str, Path]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from ease_agent.evaluation.policies import DIAGNOSTICS, POLICIES
+    from ease_agent.evaluation.policies import POLICIES
     from ease_agent.evaluation.tracking import MAX_STEPS, SESSION_STEPS
 
     parser.add_argument("--policies", type=_names, default=POLICIES, metavar="A,B",
-                        help=f"comma-separated, from {', '.join(POLICIES)} (default: all of these), "
-                        f"or the diagnostic {', '.join(DIAGNOSTICS)}")
+                        help=f"comma-separated, from {', '.join(POLICIES)} (default: all of these)")
     parser.add_argument("--scenarios", type=_names, metavar="A,B",
                         help="comma-separated, from room, city, urban, office, hard (default room, or "
                         "only the --scenario-file ones where given)")

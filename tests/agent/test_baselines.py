@@ -15,7 +15,7 @@ from ease_agent.evaluation.baselines import STOP, OraclePid, RandomPolicy, StopP
 from ease_agent.evaluation.detector_pid import HogPid, first_choice, nearest
 from ease_agent.evaluation.episodes import run_episodes
 from ease_agent.evaluation.hog import Detection
-from ease_agent.evaluation.policies import BASELINES, make_policy
+from ease_agent.evaluation.policies import BASELINES, POLICIES, make_policy
 from sim_twin.env import EaseTrackEnv
 from sim_twin.world import TwinWorld, WorldConfig
 
@@ -69,6 +69,16 @@ def test_the_oracle_outscores_the_random_policy_in_the_same_episodes() -> None:
 def test_every_baseline_is_registered() -> None:
     assert {"stop", "hog_pid", "mil_pid", "random", "oracle_pid"} <= set(BASELINES)
     assert isinstance(make_policy("stop", 0), StopPolicy) and isinstance(make_policy("hog_pid", 0), HogPid)
+
+
+def test_the_default_table_has_the_focus_steered_agent_the_command_line_ships() -> None:
+    """`ease eval`'s default policies include the steering `ease agent` and `ease sim` default to,
+    built on the shipped `ease` checkpoint with the focus PID."""
+    from ease_cli.options import DEFAULT_STEERING
+
+    assert DEFAULT_STEERING == "focus" and "ease_focus_pid" in POLICIES
+    policy = make_policy("ease_focus_pid", 0)
+    assert policy.controller.config.steer == "focus"
 
 
 def test_stop_never_moves_the_robot() -> None:

@@ -1,0 +1,215 @@
+"""Which label-free error signal puts the focus point on the person while the robot drives: the
+shipped per-cell LSTM predictor, plain frame difference, and a candidate predictor that sees
+each cell's neighbours and the robot's own turn (`EgoConvPredictor`, below), on
+EfficientNet-Lite0's ImageNet features (no label of the twin) and, for reference, on the shipped
+twin-pretrained B0 (supervised by the twin's person masks).
+
+Three room episodes (seeds 500-502, the person starting within +-34 degrees), the robot driving
+random primitives held 5 to 30 frames; each predictor learns online over the three episodes
+twice and is scored on the second pass, on frames after the first 60 with the person in view:
+how often the argmax cell of the error map lies on the person's box (`on_person`, against
+`chance`, the share of cells the box covers), and how often the agent's Kalman-filtered focus
+point (`TargetFilter`, what the focus steering follows) lies within half a cell of the box's
+columns (`filtered`). The twin's boxes score; nothing learns from them. The robot's turn per
+frame is its yaw change (in the twin its pose; on the robot wheel odometry gives the same).
+
+    .venv/bin/python benchmarks/measure_focus_signals.py [--quick]
+
+Writes benchmarks/results/focus_signals.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import random
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from common import finish
+from measure_focus import shipped_encoder
+
+from ease_agent.control.primitives import PRIMITIVES
+from ease_agent.control.target_filter import TargetFilter
+from ease_agent.perception.encoder import LITE0, EncoderConfig, FeatureEncoder
+from ease_agent.perception.error_map import attention
+from ease_agent.perception.predictor import EventPredictor, PredictorConfig
+from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
+from sim_twin.world import TwinWorld, WorldConfig
+
+SIZE, GRID, WARM_UP = 224, 7, 60
+CELL_PX = SIZE / GRID
+
+
+@dataclass
+class Episode:
+    features: dict[str, torch.Tensor]  # encoder name -> frames x 320 x 7 x 7
+    boxes: list[tuple[float, float, float, float] | None]  # the person's box when in view
+    turns: list[float]  # yaw change since the previous frame, rad (left positive)
+
+
+def collect(encoders: dict[str, FeatureEncoder], seeds: list[int], steps: int) -> list[Episode]:
+    rng = random.Random(5)
+    episodes = []
+    for seed in seeds:
+        world = TwinWorld(WorldConfig(scenario="room", seed=seed, width=SIZE, height=SIZE,
+                                      target_bearing=(-0.6, 0.6)))
+        features: dict[str, list[torch.Tensor]] = {name: [] for name in encoders}
+        boxes, turns, held, yaw = [], [], 0, world.robot.pose()[2]
+        for _ in range(steps):
+            if held == 0:
+                primitive, held = rng.choice(PRIMITIVES), rng.randint(5, 30)
+                world.robot.set_wheel_speeds(*velocity_to_wheels(primitive.linear, primitive.angular))
+            held -= 1
+            world.step(1 / 30)
+            image = world.render()
+            for name, encoder in encoders.items():
+                features[name].append(encoder.encode(image)[0])
+            truth, new_yaw = world.truth(), world.robot.pose()[2]
+            boxes.append(truth.box if truth.box is not None and truth.in_view else None)
+            turns.append(math.atan2(math.sin(new_yaw - yaw), math.cos(new_yaw - yaw)))
+            yaw = new_yaw
+        world.close()
+        episodes.append(Episode({name: torch.stack(f) for name, f in features.items()}, boxes, turns))
+    return episodes
+
+
+class EgoConvPredictor(torch.nn.Module):
+    """A candidate: the next feature map as the current one plus a 3 x 3 convolution over it and
+    the frame's turn (so a cell sees what its neighbours hold and which way the robot turns: the
+    background's shift is then predictable, a person's motion is not). Starts as "no change"."""
+
+    def __init__(self, channels: int = 320) -> None:
+        super().__init__()
+        self.conv = torch.nn.Conv2d(channels + 1, channels, 3, padding=1)
+        torch.nn.init.zeros_(self.conv.weight)
+        torch.nn.init.zeros_(self.conv.bias)
+
+    def forward(self, features: torch.Tensor, turn: float) -> torch.Tensor:
+        turn_map = torch.full((1, *features.shape[1:]), turn * 30.0)  # rad/s: order 1
+        return features + self.conv(torch.cat([features, turn_map])[None])[0]
+
+
+class Signal:
+    """An error map per frame from (previous features, current features, the frame's turn); it
+    may learn as it goes. `reset` starts a new episode (what was learnt stays)."""
+
+    def error(self, previous: torch.Tensor, current: torch.Tensor, turn: float) -> torch.Tensor:
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        pass
+
+
+class CellLstm(Signal):
+    """The shipped predictor (`EventPredictor`, its default design and learning rate)."""
+
+    def __init__(self) -> None:
+        self.predictor, self.fresh = EventPredictor(PredictorConfig()), True
+
+    def error(self, previous: torch.Tensor, current: torch.Tensor, turn: float) -> torch.Tensor:
+        if self.fresh:  # an episode's first frame: the predictor has predicted nothing yet
+            self.predictor.step(previous)
+            self.fresh = False
+        step = self.predictor.step(current)
+        assert step is not None
+        return step.cell_error
+
+    def reset(self) -> None:
+        self.predictor.reset()
+        self.fresh = True
+
+
+class FrameDifference(Signal):
+    def error(self, previous: torch.Tensor, current: torch.Tensor, turn: float) -> torch.Tensor:
+        return ((current - previous) ** 2).sum(dim=0)
+
+
+class EgoConv(Signal):
+    def __init__(self, learning_rate: float = 1e-3) -> None:
+        torch.manual_seed(0)
+        self.model = EgoConvPredictor()
+        self.optimiser = torch.optim.Adam(self.model.parameters(), lr=learning_rate)
+
+    def error(self, previous: torch.Tensor, current: torch.Tensor, turn: float) -> torch.Tensor:
+        squared = (self.model(previous, turn) - current) ** 2
+        self.optimiser.zero_grad(set_to_none=True)
+        squared.sum().backward()
+        self.optimiser.step()
+        return squared.detach().sum(dim=0)
+
+
+class Smoothed(Signal):
+    """Another signal's error map, normalised by its mean and averaged over the last frames."""
+
+    def __init__(self, inner: Signal, keep: float = 0.7) -> None:
+        self.inner, self.keep, self.map = inner, keep, None
+
+    def error(self, previous: torch.Tensor, current: torch.Tensor, turn: float) -> torch.Tensor:
+        error = self.inner.error(previous, current, turn)
+        error = error / (error.mean() + 1e-12)
+        self.map = error if self.map is None else self.keep * self.map + (1 - self.keep) * error
+        return self.map
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.map = None
+
+
+SIGNALS: dict[str, Callable[[], Signal]] = {
+    "cell_lstm (shipped)": CellLstm, "frame_difference": FrameDifference, "ego_conv": EgoConv,
+    "ego_conv_smoothed": lambda: Smoothed(EgoConv())}
+
+
+def on_person(cell: tuple[int, int], box: tuple[float, float, float, float]) -> tuple[bool, float]:
+    """Whether the grid cell overlaps the box, and the share of cells that do (chance)."""
+    x0, y0, x1, y1 = box
+    rows = [r for r in range(GRID) if CELL_PX * r < y1 and CELL_PX * (r + 1) > y0]
+    cols = [c for c in range(GRID) if CELL_PX * c < x1 and CELL_PX * (c + 1) > x0]
+    return cell[0] in rows and cell[1] in cols, len(rows) * len(cols) / GRID**2
+
+
+def score(make: Callable[[], Signal], episodes: list[Episode], encoder: str, passes: int) -> dict[str, float]:
+    signal = make()
+    for number in range(passes):
+        hits, filtered, chance, frames = 0, 0, 0.0, 0
+        for episode in episodes:
+            signal.reset()
+            focus = TargetFilter(SIZE, SIZE)
+            features = episode.features[encoder]
+            for t in range(1, len(features)):
+                error = signal.error(features[t - 1], features[t], episode.turns[t])
+                seen = attention(error, SIZE, SIZE)
+                x, _ = focus.update(seen.point, seen.alpha)
+                box = episode.boxes[t]
+                if number < passes - 1 or t < WARM_UP or box is None:
+                    continue
+                hit, share = on_person(seen.cell, box)
+                hits, chance, frames = hits + hit, chance + share, frames + 1
+                filtered += box[0] - CELL_PX / 2 <= x <= box[2] + CELL_PX / 2
+    return {"on_person": round(hits / frames, 3), "filtered": round(filtered / frames, 3),
+            "chance": round(chance / frames, 3), "frames": frames}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="one short episode, nothing written")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    seeds, steps = ([500], 120) if args.quick else ([500, 501, 502], 400)
+    with tempfile.TemporaryDirectory() as folder:
+        encoders = {"lite0_imagenet": FeatureEncoder(EncoderConfig(weights="imagenet", architecture=LITE0)),
+                    "b0_twin_pretrained (supervised)": FeatureEncoder(EncoderConfig(
+                        weights=str(shipped_encoder(Path(folder)))))}
+        episodes = collect(encoders, seeds, steps)
+    record = {encoder: {name: score(make, episodes, encoder, passes=2) for name, make in SIGNALS.items()}
+              for encoder in encoders}
+    record["episodes"] = {"scenario": "room", "seeds": seeds, "steps": steps}
+    finish("focus_signals", record, quick=args.quick)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,8 +1,9 @@
 """Which label-free error signal puts the focus point on the person while the robot drives: the
-shipped per-cell LSTM predictor, plain frame difference, and a candidate predictor that sees
-each cell's neighbours and the robot's own turn (`EgoConvPredictor`, below), on
-EfficientNet-Lite0's ImageNet features (no label of the twin) and, for reference, on the shipped
-twin-pretrained B0 (supervised by the twin's person masks).
+shipped per-cell LSTM predictor (at its learning rate and at ten times it), plain frame
+difference, and a candidate predictor that sees each cell's neighbours and the robot's own turn
+(`EgoConvPredictor`, below), on EfficientNet-Lite0's ImageNet features (no label of the twin) at
+its last stage (320 x 7 x 7, what the agent uses) and at its stride-16 stage (112 x 14 x 14),
+and, for reference, on the shipped twin-pretrained B0 (supervised by the twin's person masks).
 
 Three room episodes (seeds 500-502, the person starting within +-34 degrees), the robot driving
 random primitives held 5 to 30 frames; each predictor learns online over the three episodes
@@ -28,6 +29,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 from common import finish
 from measure_focus import shipped_encoder
@@ -36,28 +38,32 @@ from ease_agent.control.primitives import PRIMITIVES
 from ease_agent.control.target_filter import TargetFilter
 from ease_agent.perception.encoder import LITE0, EncoderConfig, FeatureEncoder
 from ease_agent.perception.error_map import attention
+from ease_agent.perception.lite0 import stride_16_and_last
 from ease_agent.perception.predictor import EventPredictor, PredictorConfig
 from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
 from sim_twin.world import TwinWorld, WorldConfig
 
-SIZE, GRID, WARM_UP = 224, 7, 60
-CELL_PX = SIZE / GRID
+SIZE, WARM_UP = 224, 60
 
 
 @dataclass
 class Episode:
-    features: dict[str, torch.Tensor]  # encoder name -> frames x 320 x 7 x 7
+    features: dict[str, torch.Tensor]  # feature map name -> frames x C x H x W
     boxes: list[tuple[float, float, float, float] | None]  # the person's box when in view
     turns: list[float]  # yaw change since the previous frame, rad (left positive)
 
 
-def collect(encoders: dict[str, FeatureEncoder], seeds: list[int], steps: int) -> list[Episode]:
+#: Feature maps of one frame by name, from one or more encoders.
+Maps = Callable[[np.ndarray], dict[str, torch.Tensor]]
+
+
+def collect(maps: Maps, seeds: list[int], steps: int) -> list[Episode]:
     rng = random.Random(5)
     episodes = []
     for seed in seeds:
         world = TwinWorld(WorldConfig(scenario="room", seed=seed, width=SIZE, height=SIZE,
                                       target_bearing=(-0.6, 0.6)))
-        features: dict[str, list[torch.Tensor]] = {name: [] for name in encoders}
+        features: dict[str, list[torch.Tensor]] = {}
         boxes, turns, held, yaw = [], [], 0, world.robot.pose()[2]
         for _ in range(steps):
             if held == 0:
@@ -66,8 +72,8 @@ def collect(encoders: dict[str, FeatureEncoder], seeds: list[int], steps: int) -
             held -= 1
             world.step(1 / 30)
             image = world.render()
-            for name, encoder in encoders.items():
-                features[name].append(encoder.encode(image)[0])
+            for name, feature_map in maps(image).items():
+                features.setdefault(name, []).append(feature_map)
             truth, new_yaw = world.truth(), world.robot.pose()[2]
             boxes.append(truth.box if truth.box is not None and truth.in_view else None)
             turns.append(math.atan2(math.sin(new_yaw - yaw), math.cos(new_yaw - yaw)))
@@ -107,8 +113,9 @@ class Signal:
 class CellLstm(Signal):
     """The shipped predictor (`EventPredictor`, its default design and learning rate)."""
 
-    def __init__(self) -> None:
-        self.predictor, self.fresh = EventPredictor(PredictorConfig()), True
+    def __init__(self, channels: int, learning_rate: float = PredictorConfig.learning_rate) -> None:
+        config = PredictorConfig(channels=channels, hidden=channels, learning_rate=learning_rate)
+        self.predictor, self.fresh = EventPredictor(config), True
 
     def error(self, previous: torch.Tensor, current: torch.Tensor, turn: float) -> torch.Tensor:
         if self.fresh:  # an episode's first frame: the predictor has predicted nothing yet
@@ -129,9 +136,9 @@ class FrameDifference(Signal):
 
 
 class EgoConv(Signal):
-    def __init__(self, learning_rate: float = 1e-3) -> None:
+    def __init__(self, channels: int, learning_rate: float = 1e-3) -> None:
         torch.manual_seed(0)
-        self.model = EgoConvPredictor()
+        self.model = EgoConvPredictor(channels)
         self.optimiser = torch.optim.Adam(self.model.parameters(), lr=learning_rate)
 
     def error(self, previous: torch.Tensor, current: torch.Tensor, turn: float) -> torch.Tensor:
@@ -159,27 +166,31 @@ class Smoothed(Signal):
         self.map = None
 
 
-SIGNALS: dict[str, Callable[[], Signal]] = {
-    "cell_lstm (shipped)": CellLstm, "frame_difference": FrameDifference, "ego_conv": EgoConv,
-    "ego_conv_smoothed": lambda: Smoothed(EgoConv())}
+#: Each built for a map of this many channels.
+SIGNALS: dict[str, Callable[[int], Signal]] = {
+    "cell_lstm (shipped, lr 1e-4)": CellLstm, "cell_lstm (lr 1e-3)": lambda c: CellLstm(c, 1e-3),
+    "frame_difference": lambda c: FrameDifference(), "ego_conv": EgoConv,
+    "ego_conv_smoothed": lambda c: Smoothed(EgoConv(c))}
 
 
-def on_person(cell: tuple[int, int], box: tuple[float, float, float, float]) -> tuple[bool, float]:
-    """Whether the grid cell overlaps the box, and the share of cells that do (chance)."""
+def on_person(cell: tuple[int, int], box: tuple[float, float, float, float], grid: int) -> tuple[bool, float]:
+    """Whether the cell of a grid x grid map overlaps the box, and the share of cells that do."""
     x0, y0, x1, y1 = box
-    rows = [r for r in range(GRID) if CELL_PX * r < y1 and CELL_PX * (r + 1) > y0]
-    cols = [c for c in range(GRID) if CELL_PX * c < x1 and CELL_PX * (c + 1) > x0]
-    return cell[0] in rows and cell[1] in cols, len(rows) * len(cols) / GRID**2
+    size = SIZE / grid
+    rows = [r for r in range(grid) if size * r < y1 and size * (r + 1) > y0]
+    cols = [c for c in range(grid) if size * c < x1 and size * (c + 1) > x0]
+    return cell[0] in rows and cell[1] in cols, len(rows) * len(cols) / grid**2
 
 
-def score(make: Callable[[], Signal], episodes: list[Episode], encoder: str, passes: int) -> dict[str, float]:
-    signal = make()
+def score(make: Callable[[int], Signal], episodes: list[Episode], name: str, passes: int) -> dict[str, float]:
+    channels, grid = episodes[0].features[name].shape[1:3]
+    signal, half_cell = make(channels), SIZE / grid / 2
     for number in range(passes):
         hits, filtered, chance, frames = 0, 0, 0.0, 0
         for episode in episodes:
             signal.reset()
             focus = TargetFilter(SIZE, SIZE)
-            features = episode.features[encoder]
+            features = episode.features[name]
             for t in range(1, len(features)):
                 error = signal.error(features[t - 1], features[t], episode.turns[t])
                 seen = attention(error, SIZE, SIZE)
@@ -187,9 +198,9 @@ def score(make: Callable[[], Signal], episodes: list[Episode], encoder: str, pas
                 box = episode.boxes[t]
                 if number < passes - 1 or t < WARM_UP or box is None:
                     continue
-                hit, share = on_person(seen.cell, box)
+                hit, share = on_person(seen.cell, box, grid)
                 hits, chance, frames = hits + hit, chance + share, frames + 1
-                filtered += box[0] - CELL_PX / 2 <= x <= box[2] + CELL_PX / 2
+                filtered += box[0] - half_cell <= x <= box[2] + half_cell
     return {"on_person": round(hits / frames, 3), "filtered": round(filtered / frames, 3),
             "chance": round(chance / frames, 3), "frames": frames}
 
@@ -201,12 +212,19 @@ def main() -> None:
     torch.set_num_threads(1)
     seeds, steps = ([500], 120) if args.quick else ([500, 501, 502], 400)
     with tempfile.TemporaryDirectory() as folder:
-        encoders = {"lite0_imagenet": FeatureEncoder(EncoderConfig(weights="imagenet", architecture=LITE0)),
-                    "b0_twin_pretrained (supervised)": FeatureEncoder(EncoderConfig(
-                        weights=str(shipped_encoder(Path(folder)))))}
-        episodes = collect(encoders, seeds, steps)
-    record = {encoder: {name: score(make, episodes, encoder, passes=2) for name, make in SIGNALS.items()}
-              for encoder in encoders}
+        lite0 = FeatureEncoder(EncoderConfig(weights="imagenet", architecture=LITE0))
+        b0 = FeatureEncoder(EncoderConfig(weights=str(shipped_encoder(Path(folder)))))
+
+        def maps(image: np.ndarray) -> dict[str, torch.Tensor]:
+            with torch.inference_mode():
+                finer, last = stride_16_and_last(lite0.net, lite0.preprocess(image))
+            return {"lite0_imagenet (last stage, 320 x 7 x 7)": last[0],
+                    "lite0_imagenet (stride 16, 112 x 14 x 14)": finer[0],
+                    "b0_twin_pretrained (supervised, 320 x 7 x 7)": b0.encode(image)[0]}
+
+        episodes = collect(maps, seeds, steps)
+    record: dict[str, object] = {name: {signal: score(make, episodes, name, passes=2)
+                                        for signal, make in SIGNALS.items()} for name in episodes[0].features}
     record["episodes"] = {"scenario": "room", "seeds": seeds, "steps": steps}
     finish("focus_signals", record, quick=args.quick)
 

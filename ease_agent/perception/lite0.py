@@ -98,10 +98,24 @@ class Lite0Features(nn.Module):
 
 def _trunk(network: Lite0 | Lite0Features, x: torch.Tensor) -> torch.Tensor:
     """Stem and blocks: the part both modules run."""
+    return stride_16_and_last(network, x)[1]
+
+
+#: Lite0's blocks up to the last of stage five (112 channels, stride 16: 14 x 14 at 224 px).
+STRIDE_16_BLOCKS = 11
+
+
+def stride_16_and_last(network: Lite0 | Lite0Features, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The stride-16 stage's output (N x 112 x 14 x 14 at 224 px) and the last stage's (N x 320
+    x 7 x 7) from one pass. The finer stage is where a label-free error map finds a moving
+    person (`benchmarks/measure_focus_signals.py`)."""
     x = network.act(network._bn0(network._conv_stem(x)))
-    for block in network._blocks:
+    for block in network._blocks[:STRIDE_16_BLOCKS]:
         x = block(x)
-    return x
+    finer = x
+    for block in network._blocks[STRIDE_16_BLOCKS:]:
+        x = block(x)
+    return finer, x
 
 
 class Lite0WeightsError(RuntimeError):

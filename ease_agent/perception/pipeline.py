@@ -86,12 +86,14 @@ class Perception:
         return self.step_features(self.encoder.encode(image)[0], (width, height), image, stamp_ns)
 
     def step_features(self, features: torch.Tensor, size: tuple[int, int], image: np.ndarray | None = None,
-                      stamp_ns: int = 0) -> PerceptionResult:
+                      stamp_ns: int = 0, attended: torch.Tensor | None = None) -> PerceptionResult:
         """The same for a frame already encoded elsewhere (a training environment's own process
         runs the frozen encoder): `size` is the frame's (width, height), for u_t in pixels.
-        Without the image there are boundaries but no keyframes."""
+        Without the image there are boundaries but no keyframes. `attended`: the feature map the
+        predictor learns on and the attention comes from, when it is not `features` (an earlier,
+        finer stage of the encoder: `benchmarks/measure_focus_signals.py`)."""
         self.frame += 1
-        scored = self.predictor.step(features, learn=self.config.learn)
+        scored = self.predictor.step(features if attended is None else attended, learn=self.config.learn)
         if scored is None:
             return PerceptionResult(self.frame, features, None, None, None, None, None)
         width, height = size

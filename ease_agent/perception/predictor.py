@@ -2,9 +2,9 @@
 
 The default is the method's closest ancestor's design (Aakur & Sarkar): one LSTM with shared
 weights applied at every one of the 7 x 7 grid cells (the cells are the batch), reading the
-cell's 320 features and predicting the cell's next 320. Each frame it is trained on the error
-of the prediction it made one frame earlier (truncated back-propagation over one step), with
-its own optimiser; the hidden state carries on, detached.
+cell's 320 features and predicting the cell's next 320 (or, `residual`, their change). Each
+frame it is trained on the error of the prediction it made one frame earlier (truncated
+back-propagation over one step), with its own optimiser; the hidden state carries on, detached.
 """
 
 from __future__ import annotations
@@ -28,15 +28,25 @@ class PredictorConfig:
     hidden: int = 320
     learning_rate: float = 1e-4
     seed: int = 0
+    #: Predict the change instead of the next map: the read-out is added to the current features
+    #: and starts at zero, so before it has learnt anything the prediction is "no change" and the
+    #: error is where the features changed. (Off: the read-out predicts the map itself from a
+    #: random start, and its error is its own noise until it has learnt; on Lite0's stride-16
+    #: stage that took over a thousand frames, `benchmarks/measure_lite0_focus_steering.py`.)
+    residual: bool = False
 
 
 class CellLSTM(torch.nn.Module):
     """One LSTM cell shared by every grid location, plus a linear read-out."""
 
-    def __init__(self, channels: int, hidden: int) -> None:
+    def __init__(self, channels: int, hidden: int, residual: bool = False) -> None:
         super().__init__()
         self.cell = torch.nn.LSTMCell(channels, hidden)
         self.readout = torch.nn.Linear(hidden, channels)
+        self.residual = residual
+        if residual:
+            torch.nn.init.zeros_(self.readout.weight)
+            torch.nn.init.zeros_(self.readout.bias)
 
     def forward(self, features: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor] | None):  # type: ignore[no-untyped-def]
         """features: C x H x W -> (prediction C x H x W, new state)."""
@@ -44,7 +54,7 @@ class CellLSTM(torch.nn.Module):
         cells = features.reshape(channels, height * width).T  # (H*W) x C: the cells are the batch
         h, c = self.cell(cells, state)
         prediction = self.readout(h).T.reshape(channels, height, width)
-        return prediction, (h, c)
+        return (features + prediction if self.residual else prediction), (h, c)
 
 
 @dataclass(frozen=True)
@@ -59,7 +69,7 @@ class EventPredictor:
     def __init__(self, config: PredictorConfig | None = None) -> None:
         self.config = config or PredictorConfig()
         torch.manual_seed(self.config.seed)
-        self.model = CellLSTM(self.config.channels, self.config.hidden)
+        self.model = CellLSTM(self.config.channels, self.config.hidden, self.config.residual)
         self.optimiser = adam(self.model.parameters(), self.config.learning_rate)
         self._state: tuple[torch.Tensor, torch.Tensor] | None = None
         self._pending: tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor] | None] | None = None

@@ -15,10 +15,21 @@ import torch
 from skimage import data
 
 from ease_agent import checkpoint
+from ease_agent.control.primitives import INDEX, PRIMITIVES
 from ease_agent.control.q_network import LstmQNetwork
 from ease_agent.perception.encoder import LITE0, EncoderConfig, EncoderWeightsError, FeatureEncoder
-from ease_agent.perception.lite0 import MEAN, STD, Lite0Weights, Lite0WeightsError, lite0_digest, load_lite0
+from ease_agent.perception.lite0 import (
+    MEAN,
+    STD,
+    Lite0Weights,
+    Lite0WeightsError,
+    lite0_digest,
+    load_lite0,
+    stride_16_and_last,
+)
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
+from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
+from sim_twin.world import TwinWorld, WorldConfig
 
 # ImageNet's classes: 281-285 are the domestic cats (tabby, tiger, Persian, Siamese, Egyptian).
 CATS = set(range(281, 286))
@@ -92,3 +103,41 @@ def test_a_file_of_another_layout_is_refused_with_what_did_not_fit(tmp_path: Pat
         FeatureEncoder(EncoderConfig(weights=str(tmp_path / "none.pt"), architecture=LITE0))
     with pytest.raises(ValueError, match="unknown encoder architecture 'resnet'"):
         EncoderConfig(architecture="resnet")
+
+
+def test_the_stride_16_stage_comes_from_the_same_pass_and_finds_a_walking_person_more_often() -> None:
+    """`stride_16_and_last`: the last stage is the encoder's features exactly, and the finer
+    stage (112 x 14 x 14) is where the features change on the person. A person walks while the
+    robot turns (the background shifts too): the peak of the frame-to-frame change lies on the
+    person's box more often at the finer stage (measured: 75-80 % of frames against 57-67 %,
+    four seeds; `benchmarks/measure_focus_signals.py` has the learning predictors)."""
+    encoder = FeatureEncoder(EncoderConfig(weights="imagenet", architecture=LITE0))
+    turn = PRIMITIVES[INDEX["turn_left"]]
+    hits, frames = {"finer": 0, "last": 0}, 0
+    for seed in (501, 502):
+        world = TwinWorld(WorldConfig(scenario="room", seed=seed, target_bearing=0.0,
+                                      target_actions=("walk",)))
+        world.robot.set_wheel_speeds(*velocity_to_wheels(turn.linear, turn.angular))
+        previous = None
+        for _ in range(45):
+            world.step(1 / 30)
+            image = world.render()
+            with torch.inference_mode():
+                stages = stride_16_and_last(encoder.net, encoder.preprocess(image))
+            if previous is None:
+                assert stages[0].shape == (1, 112, 14, 14)
+                assert torch.equal(stages[1], encoder.encode(image))
+            truth = world.truth()
+            if previous is not None and truth.box is not None and truth.in_view:
+                frames += 1
+                for name, now, before in zip(("finer", "last"), stages, previous, strict=True):
+                    change = ((now[0] - before[0]) ** 2).sum(dim=0)
+                    grid = change.shape[0]
+                    row, col = divmod(int(change.argmax()), grid)
+                    cell, (x0, y0, x1, y1) = 224 / grid, truth.box
+                    on_columns = cell * col < x1 and cell * (col + 1) > x0
+                    hits[name] += on_columns and cell * row < y1 and cell * (row + 1) > y0
+            previous = stages
+        world.close()
+    finer, last = hits["finer"] / frames, hits["last"] / frames
+    assert frames > 60 and finer > 0.65 and finer > last + 0.08, (frames, finer, last)

@@ -30,6 +30,27 @@ def test_predictor_learns_a_still_scene_online() -> None:
     assert surprise.cell_error.shape == (7, 7)
 
 
+def test_a_residual_predictor_starts_from_no_change_and_learns_a_steady_drift() -> None:
+    """`residual`: before it has learnt, its error is exactly where the features changed (the
+    frame difference), on a 14 x 14 map as well; then it learns a change that repeats."""
+    torch.manual_seed(1)
+    predictor = EventPredictor(PredictorConfig(channels=16, hidden=16, learning_rate=1e-2, residual=True))
+    first, second = torch.randn(16, 14, 14), torch.randn(16, 14, 14)
+    predictor.step(first)
+    step = predictor.step(second)
+    assert torch.allclose(step.cell_error, ((second - first) ** 2).sum(dim=0))
+    shipped = EventPredictor(PredictorConfig(channels=16, hidden=16))  # predicts the map: not "no change"
+    shipped.step(first)
+    assert not torch.allclose(shipped.step(second).cell_error, step.cell_error)
+    drift, frame = 0.1 * torch.randn(16, 14, 14), torch.randn(16, 14, 14)
+    errors = []
+    for _ in range(300):
+        frame = frame + drift
+        errors.append(predictor.step(frame).total_error)
+    # errors[1]: the drift alone, unpredicted ("no change"); measured 0.15 of it after 300 frames.
+    assert errors[-1] < 0.35 * errors[1], (errors[1], errors[-1])
+
+
 def test_predictor_checkpoint_round_trips(tmp_path: Path) -> None:
     predictor = EventPredictor(PredictorConfig(channels=8, hidden=8))
     for _ in range(5):

@@ -1,9 +1,10 @@
 """Which label-free error signal puts the focus point on the person while the robot drives: the
-shipped per-cell LSTM predictor (at its learning rate and at ten times it), plain frame
-difference, and a candidate predictor that sees each cell's neighbours and the robot's own turn
-(`EgoConvPredictor`, below), on EfficientNet-Lite0's ImageNet features (no label of the twin) at
-its last stage (320 x 7 x 7, what the agent uses) and at its stride-16 stage (112 x 14 x 14),
-and, for reference, on the shipped twin-pretrained B0 (supervised by the twin's person masks).
+shipped per-cell LSTM predictor (at its learning rate, at ten times it, and residual:
+`PredictorConfig.residual`), plain frame difference, and a candidate predictor that sees each
+cell's neighbours and the robot's own turn (`EgoConvPredictor`, below), on EfficientNet-Lite0's
+ImageNet features (no label of the twin) at its last stage (320 x 7 x 7, what the agent uses)
+and at its stride-16 stage (112 x 14 x 14), and, for reference, on the shipped twin-pretrained
+B0 (supervised by the twin's person masks).
 
 Three room episodes (seeds 500-502, the person starting within +-34 degrees), the robot driving
 random primitives held 5 to 30 frames; each predictor learns online over the three episodes
@@ -113,8 +114,10 @@ class Signal:
 class CellLstm(Signal):
     """The shipped predictor (`EventPredictor`, its default design and learning rate)."""
 
-    def __init__(self, channels: int, learning_rate: float = PredictorConfig.learning_rate) -> None:
-        config = PredictorConfig(channels=channels, hidden=channels, learning_rate=learning_rate)
+    def __init__(self, channels: int, learning_rate: float = PredictorConfig.learning_rate,
+                 residual: bool = False) -> None:
+        config = PredictorConfig(channels=channels, hidden=channels, learning_rate=learning_rate,
+                                 residual=residual)
         self.predictor, self.fresh = EventPredictor(config), True
 
     def error(self, previous: torch.Tensor, current: torch.Tensor, turn: float) -> torch.Tensor:
@@ -169,6 +172,7 @@ class Smoothed(Signal):
 #: Each built for a map of this many channels.
 SIGNALS: dict[str, Callable[[int], Signal]] = {
     "cell_lstm (shipped, lr 1e-4)": CellLstm, "cell_lstm (lr 1e-3)": lambda c: CellLstm(c, 1e-3),
+    "cell_lstm (residual, lr 1e-4)": lambda c: CellLstm(c, residual=True),
     "frame_difference": lambda c: FrameDifference(), "ego_conv": EgoConv,
     "ego_conv_smoothed": lambda c: Smoothed(EgoConv(c))}
 

@@ -33,7 +33,7 @@ def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None
 
     if name in LEARNED or name in FOCUS_STEERED:
         focus = name == "ease_focus_pid"
-        variant = "ease" if focus else name  # the diagnostic runs the ease checkpoint
+        variant = "ease" if focus else name  # the focus-steered agent runs the ease checkpoint
         path = (checkpoints or {}).get(variant) or shipped(variant)
         # The encoder through ONNX Runtime, as the live agent runs it (1.8x faster than torch here).
         model = checkpoint.load(path, threads=threads, backend="onnxruntime")

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import random
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +36,19 @@ from sim_twin.world import TwinWorld, WorldConfig
 SIZE = 224
 
 
+def drive_at_random(world: TwinWorld, rng: random.Random, steps: int) -> Iterator[int]:
+    """Drive `world`'s robot on random primitives, each held 5 to 30 frames, one camera frame of
+    simulated time per step; yields each step's index after the world has advanced."""
+    held = 0
+    for step in range(steps):
+        if held == 0:
+            primitive, held = rng.choice(PRIMITIVES), rng.randint(5, 30)
+            world.robot.set_wheel_speeds(*velocity_to_wheels(primitive.linear, primitive.angular))
+        held -= 1
+        world.step(1 / 30)
+        yield step
+
+
 def focus_on_person(encoder: EncoderConfig, episodes: int, steps: int) -> dict[str, float]:
     perception = Perception(PerceptionConfig(encoder=encoder))
     if encoder.weights == "random":
@@ -44,13 +58,7 @@ def focus_on_person(encoder: EncoderConfig, episodes: int, steps: int) -> dict[s
     for episode in range(episodes):
         world = TwinWorld(WorldConfig(scenario="room", seed=500 + episode, target_bearing=(-0.6, 0.6)))
         perception.reset()
-        held = 0
-        for step in range(steps):
-            if held == 0:
-                primitive, held = rng.choice(PRIMITIVES), rng.randint(5, 30)
-                world.robot.set_wheel_speeds(*velocity_to_wheels(primitive.linear, primitive.angular))
-            held -= 1
-            world.step(1 / 30)
+        for step in drive_at_random(world, rng, steps):
             result = perception.step(world.render())
             truth = world.truth()
             if step < 40 or result.attention is None or truth.box is None or not truth.in_view:

@@ -33,15 +33,13 @@ from pathlib import Path
 import numpy as np
 import torch
 from common import finish
-from measure_focus import shipped_encoder
+from measure_focus import drive_at_random, shipped_encoder
 
-from ease_agent.control.primitives import PRIMITIVES
 from ease_agent.control.target_filter import TargetFilter
 from ease_agent.perception.encoder import LITE0, EncoderConfig, FeatureEncoder
 from ease_agent.perception.error_map import attention
 from ease_agent.perception.lite0 import stride_16_and_last
 from ease_agent.perception.predictor import EventPredictor, PredictorConfig
-from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
 from sim_twin.world import TwinWorld, WorldConfig
 
 SIZE, WARM_UP = 224, 60
@@ -65,13 +63,8 @@ def collect(maps: Maps, seeds: list[int], steps: int) -> list[Episode]:
         world = TwinWorld(WorldConfig(scenario="room", seed=seed, width=SIZE, height=SIZE,
                                       target_bearing=(-0.6, 0.6)))
         features: dict[str, list[torch.Tensor]] = {}
-        boxes, turns, held, yaw = [], [], 0, world.robot.pose()[2]
-        for _ in range(steps):
-            if held == 0:
-                primitive, held = rng.choice(PRIMITIVES), rng.randint(5, 30)
-                world.robot.set_wheel_speeds(*velocity_to_wheels(primitive.linear, primitive.angular))
-            held -= 1
-            world.step(1 / 30)
+        boxes, turns, yaw = [], [], world.robot.pose()[2]
+        for _ in drive_at_random(world, rng, steps):
             image = world.render()
             for name, feature_map in maps(image).items():
                 features.setdefault(name, []).append(feature_map)

@@ -85,9 +85,11 @@ def test_ease_sim_runs_an_episode_and_prints_the_summary(spawn, small_checkpoint
     assert sim.process.wait(timeout=280) == 0, sim.stderr_text()[-3000:]
     summary = json.loads(sim.lines[-1])
     assert summary["frames"] > 0 and summary["fps"] > 0
-    # Every frame the agent processed was scored, bar the first (its truth is stamped just before
-    # the agent's first command, which opens the scored window).
-    assert summary["camera_frames"] >= summary["frames"] - 1
+    # Every frame the agent processed was scored, bar two: the first (its truth is stamped just
+    # before the agent's first command, which opens the scored window) and the newest frame that
+    # arrived during that first, slow step (stamped before the command too, processed after it).
+    # The ground truth is a stream that drops under congestion (CI lost one in 300): 1 % slack.
+    assert summary["camera_frames"] >= summary["frames"] - 2 - summary["frames"] // 100
     assert set(summary["latency_ms"]) == {"p50", "p99"} and summary["latency_ms"]["p99"] >= \
         summary["latency_ms"]["p50"] > 0
     assert set(summary["events"]) == {"predicted", "ground_truth", "f1_relaxed"}

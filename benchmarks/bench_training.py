@@ -5,7 +5,8 @@ learner's process: the trainer's shape before), measured in the same run; agains
 30 steps/s; and against the bare environment (physics + render a frame, random actions, no
 perception or learning). Beside them: the decision period (action repeat 4, with an update every
 4 or every 16 frames) and the paper's 1024-unit LSTM-QVal, to show what each costs. The encoder
-is Lite0 (ImageNet) in ONNX Runtime, `ease train`'s default.
+is Lite0 (ImageNet) in ONNX Runtime with the predictor on its stride-16 stage, `ease train`'s
+default.
 
     .venv/bin/python benchmarks/bench_training.py [--quick] [--steps 400]
 
@@ -33,7 +34,8 @@ from ease_agent.training.trainer import Progress, TrainConfig, Trainer
 from sim_twin.registration import register_environments
 
 TARGET_STEPS_PER_S = 30.0
-LITE0 = EncoderConfig(weights="imagenet", architecture="efficientnet_lite0", backend="onnxruntime")
+LITE0 = EncoderConfig(weights="imagenet", architecture="efficientnet_lite0", backend="onnxruntime",
+                      attended="stride16")
 #: The DQN the rates are taken with (LSTM-QVal 256; the paper's 1024 is measured beside it).
 DQN = DqnConfig(hidden=256, batch=32, learning_rate=1e-4, gamma=0.99, target_sync_every=500,
                 replay_capacity=5_000, epsilon_decay_steps=1_000)
@@ -75,7 +77,7 @@ def training_rates(stage_one: int, learning: int, **changes: Any) -> Rates:
 
     config = TrainConfig(variant="ease", steps=stage_one + learning, stage_one_steps=stage_one,
                          update_every=4, checkpoint_every=10**9, dqn=DQN,
-                         perception=PerceptionConfig(encoder=LITE0))
+                         perception=PerceptionConfig.for_encoder(LITE0))
     config = replace(config, **changes)
     with tempfile.TemporaryDirectory() as folder:
         trainer = Trainer(config, Path(folder))

@@ -17,21 +17,31 @@ Writes benchmarks/results/focus_distance.json (not with --quick).
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import statistics
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from common import finish
 from scipy.stats import spearmanr
 
+from drivers.locobot.robots import D435_HEIGHT_M
 from ease_agent import checkpoint
-from ease_agent.control.steering import EXPECTED_DISTANCE_M, Steering, distance_of
+from ease_agent.control.steering import (
+    ATTENDED_HEIGHT_M,
+    EXPECTED_DISTANCE_M,
+    Steering,
+    distance_of,
+    focal_px,
+)
 from ease_agent.evaluation.baselines import OraclePid
 from ease_agent.evaluation.episodes import run_episode
 from ease_agent.models import shipped
 from sim_twin.env import EaseTrackEnv
 
+RESULTS = Path(__file__).parent / "results" / "focus_distance.json"
 SESSION_FRAMES = 1800
 SIZE = 224
 
@@ -65,11 +75,18 @@ def bound(scenario: str, seeds: list[int]) -> dict[str, dict[str, float]]:
         env.close()
 
 
+def attended_height(y: float, distance: float) -> float:
+    """How high above the floor the focus point sits, from its row and the true distance: the
+    inverse of `distance_of` (what ATTENDED_HEIGHT_M assumes)."""
+    return D435_HEIGHT_M + distance * (SIZE / 2 - y) / focal_px(SIZE)
+
+
 def reading(seeds: list[int], frames: int) -> dict[str, Any]:
     model = checkpoint.load(shipped("ease"), threads=1, backend="onnxruntime")
     steering = Steering(primitives=model.primitives.primitives())
     env = EaseTrackEnv("room", max_steps=frames)
-    rows, centroids, distances = [], [], []
+    rows, centroids, distances, heights = [], [], [], []
+    grid = 7
     try:
         for seed in seeds:
             frame, info = env.reset(seed=seed)
@@ -79,7 +96,10 @@ def reading(seeds: list[int], frames: int) -> dict[str, Any]:
                 result = model.perception.step(frame, step)
                 if result.attention is not None and info["in_view"]:
                     alpha = result.attention.alpha.numpy()
+                    grid = alpha.shape[0]
                     rows.append(result.attention.cell[0])
+                    heights.append(attended_height((result.attention.cell[0] + 0.5) * SIZE / grid,
+                                                   float(info["distance"])))
                     centroids.append(float((alpha.sum(1) * (np.arange(alpha.shape[0]) + 0.5)).sum()))
                     distances.append(float(info["distance"]))
                 # The PID believes the person nearer or farther than they are, so the robot
@@ -96,8 +116,11 @@ def reading(seeds: list[int], frames: int) -> dict[str, Any]:
     for row in sorted(set(rows)):
         chosen = [d for r, d in zip(rows, distances, strict=True) if r == row]
         by_row[str(row)] = {"frames": len(chosen), "median_true_m": statistics.median(chosen),
-                            "distance_of_m": distance_of((row + 0.5) * SIZE / 7, SIZE, SIZE)}
-    return {"frames": len(distances), "true_range_m": [min(distances), max(distances)],
+                            "distance_of_m": distance_of((row + 0.5) * SIZE / grid, SIZE, SIZE)}
+    quartiles = [float(q) for q in np.percentile(heights, [25, 50, 75])]
+    return {"frames": len(distances), "true_range_m": [min(distances), max(distances)], "grid": grid,
+            "attended_height_m": {"p25": quartiles[0], "median": quartiles[1], "p75": quartiles[2],
+                                  "assumed": ATTENDED_HEIGHT_M},
             "spearman_argmax_row": float(spearmanr(rows, distances).correlation),
             "spearman_alpha_row_centroid": float(spearmanr(centroids, distances).correlation),
             "by_argmax_row": by_row}
@@ -106,9 +129,16 @@ def reading(seeds: list[int], frames: int) -> dict[str, Any]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="two seeds, short episodes; writes nothing")
+    parser.add_argument("--reading-only", action="store_true",
+                        help="only part 2 (for a new checkpoint: the bound reads no perception); "
+                             "keeps the bound of the results file")
     args = parser.parse_args()
     seeds = list(range(30, 32 if args.quick else 40))
-    record = {"bound": {scenario: bound(scenario, seeds) for scenario in ("room", "hard")},
+    if args.reading_only:
+        bounds = json.loads(RESULTS.read_text())["bound"]
+    else:
+        bounds = {scenario: bound(scenario, seeds) for scenario in ("room", "hard")}
+    record = {"bound": bounds,
               "reading": reading([30, 31] if args.quick else [30, 31, 32], 100 if args.quick else 500)}
     finish("focus_distance", record, quick=args.quick)
 

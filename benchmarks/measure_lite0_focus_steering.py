@@ -23,7 +23,6 @@ import dataclasses
 import statistics
 import time
 
-import numpy as np
 import torch
 from common import finish
 
@@ -32,32 +31,22 @@ from ease_agent.control.controller import ControllerConfig, EaseController
 from ease_agent.evaluation.baselines import OraclePid, StopPolicy
 from ease_agent.evaluation.episodes import ControllerPolicy, EpisodeTrace, run_episodes
 from ease_agent.models import DEFAULT_CHECKPOINT
-from ease_agent.perception.encoder import LITE0, EncoderConfig
-from ease_agent.perception.lite0 import stride_16_and_last
-from ease_agent.perception.pipeline import Perception, PerceptionConfig, PerceptionResult
+from ease_agent.perception.encoder import LITE0, STRIDE_16, EncoderConfig
+from ease_agent.perception.pipeline import Perception, PerceptionConfig
 from ease_agent.perception.predictor import PredictorConfig
 
 TUNING_SEEDS = (30, 31, 32, 33)  # outside the headline table's 0-19, as the focus PID was tuned on
-
-
-class StrideSixteenPerception(Perception):
-    """Perception whose predictor and attention read Lite0's stride-16 stage; the policy's
-    features stay the last stage's (unused by the focus steering)."""
-
-    def step(self, image: np.ndarray, stamp_ns: int = 0) -> PerceptionResult:
-        with torch.inference_mode():
-            finer, last = stride_16_and_last(self.encoder.net, self.encoder.preprocess(image))
-        height, width = image.shape[:2]
-        return self.step_features(last[0], (width, height), image, stamp_ns, attended=finer[0])
-
 
 PREDICTORS = {"lite0_stride16_focus_pid": PredictorConfig(channels=112, hidden=112, learning_rate=1e-3),
               "lite0_stride16_residual_focus_pid": PredictorConfig(channels=112, hidden=112, residual=True)}
 
 
 def lite0_focus_policy(name: str) -> ControllerPolicy:
-    perception = StrideSixteenPerception(PerceptionConfig(
-        encoder=EncoderConfig(weights="imagenet", architecture=LITE0, backend="torch", threads=1),
+    # The predictor and the attention on the stride-16 stage (`EncoderConfig.attended`); the
+    # policy's features stay the last stage's (unused by the focus steering).
+    perception = Perception(PerceptionConfig(
+        encoder=EncoderConfig(weights="imagenet", architecture=LITE0, backend="torch", threads=1,
+                              attended=STRIDE_16),
         predictor=PREDICTORS[name]))
     # The shipped checkpoint only lends the controller its primitives (and a policy it never asks).
     model = dataclasses.replace(checkpoint.load(DEFAULT_CHECKPOINT, threads=1), perception=perception)

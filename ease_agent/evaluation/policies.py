@@ -4,6 +4,8 @@ line of every `ease` subcommand); the models load only in `make_policy`."""
 
 from __future__ import annotations
 
+import functools
+import hashlib
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -21,6 +23,28 @@ BASELINES = ("mil_pid", "hog_pid", "random", "stop", "oracle_pid")
 POLICIES = LEARNED + FOCUS_STEERED + BASELINES
 
 
+def checkpoint_of(name: str, checkpoints: dict[str, Path] | None = None) -> Path | None:
+    """The checkpoint policy `name` runs (the shipped one unless `checkpoints` names another);
+    None for a baseline, which needs no learned model."""
+    if name not in LEARNED and name not in FOCUS_STEERED:
+        return None
+    variant = "ease" if name in FOCUS_STEERED else name  # the focus-steered agent runs the ease checkpoint
+    return (checkpoints or {}).get(variant) or shipped(variant)
+
+
+def model_identity(path: Path | None) -> str | None:
+    """What an episode's record names its model by: the checkpoint file's sha256 (its first 16
+    hex digits), so that episodes of a replaced checkpoint are not taken for the new one's."""
+    if path is None:
+        return None
+    return _file_digest(Path(path).resolve())
+
+
+@functools.lru_cache(maxsize=16)
+def _file_digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
 def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None,
                 threads: int | None = 1) -> Policy:
     """The policy called `name`. Learned ones load their checkpoint (the shipped one unless
@@ -31,10 +55,9 @@ def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None
     from ease_agent.evaluation.detector_pid import HogPid
     from ease_agent.evaluation.episodes import ControllerPolicy
 
-    if name in LEARNED or name in FOCUS_STEERED:
-        focus = name == "ease_focus_pid"
-        variant = "ease" if focus else name  # the focus-steered agent runs the ease checkpoint
-        path = (checkpoints or {}).get(variant) or shipped(variant)
+    path = checkpoint_of(name, checkpoints)
+    if path is not None:
+        focus = name in FOCUS_STEERED
         # The encoder through ONNX Runtime, as the live agent runs it (1.8x faster than torch here).
         model = checkpoint.load(path, threads=threads, backend="onnxruntime")
         config = ControllerConfig(steer="focus") if focus else None

@@ -113,13 +113,16 @@ def _rounded(value: Any, digits: int = 4) -> Any:
 
 
 def episode_record(trace: EpisodeTrace, horizons: Sequence[Horizon], frames: int, code_version: str,
-                   detail: bool = False) -> dict[str, Any]:
+                   detail: bool = False, model: str | None = None) -> dict[str, Any]:
     """One episode's figures, as the store keeps them (`store.py`): its key (policy, scenario,
     seed and the run's `frames`), per horizon AR, AL, lost, kept and in view, and for a policy
     with a segmentation signal every detector's scores and the keyframe summary. `detail` adds
-    what the plots draw: the paths, and L_E, the true boundaries and the first keyframes."""
+    what the plots draw: the paths, and L_E, the true boundaries and the first keyframes. `model`:
+    the checkpoint a learned policy ran (`policies.model_identity`)."""
     record: dict[str, Any] = {"policy": trace.policy, "scenario": trace.scenario, "seed": trace.seed,
                               "frames": frames, "code_version": code_version, "seconds": trace.seconds}
+    if model is not None:
+        record["checkpoint"] = model
     for horizon in horizons:
         scored, in_view = horizon_score(trace, horizon.steps)
         record[horizon.name] = {"AR": scored.reward, "AL": scored.length, "lost": scored.lost,

@@ -2,6 +2,9 @@
 sitting (the headline table is hundreds of 60-s episodes: hours on two cores) runs in chunks:
 `ease eval --out DIR --resume` skips every episode DIR's store already holds and adds the rest.
 
+A learned policy's record names its checkpoint (`checkpoint`, the file's digest): an episode run
+with a checkpoint since replaced is not held, and runs again with the new one.
+
 A record is an episode's figures (`results.episode_record`), not its trace: about a kilobyte, so
 a whole table's store can be committed beside its report and resumed from another checkout. One
 file per policy and scenario; a line cut short by a kill mid-write is skipped (and counted), and
@@ -46,6 +49,11 @@ class EpisodeStore:
 
     def __contains__(self, key: Key) -> bool:
         return key in self._records
+
+    def holds(self, key: Key, model: str | None) -> bool:
+        """Whether the store has this episode, run with this model (`Job.model`): an episode of
+        another checkpoint, or of one from before records named theirs, is not it."""
+        return key in self._records and self._records[key].get("checkpoint") == model
 
     def get(self, key: Key) -> dict[str, Any]:
         return self._records[key]

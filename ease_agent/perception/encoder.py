@@ -11,6 +11,11 @@
 Either may also be "embedded" (the weights come from an agent checkpoint, which loads them after
 building the network). Random weights give badly scaled features, so `recalibrate_batchnorm`
 re-estimates the batch-norm statistics on frames from the twin.
+
+Besides the policy's 320 x 7 x 7, Lite0 can hand out its stride-16 stage (`attended`
+"stride16": 112 x 14 x 14) from the same pass, for the predictor and the attention: on the last
+stage a label-free error map found a moving person in about half the frames, on the stride-16
+one in 95 % (`benchmarks/measure_focus_signals.py`, docs/perception.md).
 """
 
 from __future__ import annotations
@@ -36,6 +41,10 @@ EMBEDDED = "embedded"
 BACKENDS = ("torch", "onnxruntime")
 B0, LITE0 = "efficientnet_b0", "efficientnet_lite0"
 ARCHITECTURES = (B0, LITE0)
+#: The stage the predictor learns on and the attention comes from: the policy's own features, or
+#: Lite0's stride-16 stage (finer and earlier).
+LAST, STRIDE_16 = "last", "stride16"
+ATTENDED_SHAPES = {LAST: FEATURE_SHAPE, STRIDE_16: (lite0.STRIDE_16_CHANNELS, 14, 14)}
 
 
 class EncoderWeightsError(RuntimeError):
@@ -54,8 +63,16 @@ class EncoderConfig:
     #: "torch", or "onnxruntime": the same network run by ONNX Runtime (faster on CPU; the agent's
     #: default, see onnx_encoder.py).
     backend: str = "torch"
+    #: Which stage the predictor and the attention read (ATTENDED_SHAPES); stride16 is Lite0's.
+    attended: str = LAST
 
     def __post_init__(self) -> None:
+        if self.attended not in ATTENDED_SHAPES:
+            raise ValueError(f"unknown attended stage {self.attended!r}; "
+                             f"choose one of {', '.join(ATTENDED_SHAPES)}")
+        if self.attended == STRIDE_16 and self.architecture != LITE0:
+            raise ValueError(f"the stride-16 attended stage is {LITE0}'s; "
+                             f"{self.architecture} attends its last stage")
         if self.backend not in BACKENDS:
             raise ValueError(f"unknown encoder backend {self.backend!r}; choose one of {', '.join(BACKENDS)}")
         if self.architecture not in ARCHITECTURES:
@@ -146,15 +163,32 @@ class FeatureEncoder:
         tensor = torch.from_numpy(normalised).permute(0, 3, 1, 2)
         return tensor.contiguous(memory_format=torch.channels_last)
 
+    @property
+    def attends_finer_stage(self) -> bool:
+        return self.config.attended != LAST
+
     @torch.inference_mode()
     def encode(self, images: np.ndarray | Iterable[np.ndarray]) -> torch.Tensor:
         """Features N x 320 x 7 x 7 (for 224 x 224 input)."""
+        return self.encode_stages(images)[0]
+
+    @torch.inference_mode()
+    def encode_stages(self, images: np.ndarray | Iterable[np.ndarray]
+                      ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The policy's features and, when the config attends a finer stage, that stage's map
+        (N x 112 x 14 x 14), from one pass; None in its place otherwise."""
         batch = self.preprocess(images)
+        network = lite0.BothStages(self.net) if self.attends_finer_stage else self.net
         if self.config.backend == "onnxruntime":
             if self._onnx is None:
-                self._onnx = OnnxEncoder(self.net, self.config.input_size, self.config.threads)
-            return self._onnx(batch)
-        return self.net(batch)
+                outputs = ("features", "attended") if self.attends_finer_stage else ("features",)
+                self._onnx = OnnxEncoder(network, self.config.input_size, self.config.threads, outputs)
+            stages = self._onnx(batch)
+        else:
+            stages = network(batch)
+        if not self.attends_finer_stage:
+            return (stages[0] if isinstance(stages, tuple) else stages), None
+        return stages[0], stages[1]
 
     def recalibrate_batchnorm(self, frames: Iterable[np.ndarray], batch_size: int = 16) -> int:
         """Re-estimate every batch-norm layer's running statistics on `frames` (a cumulative

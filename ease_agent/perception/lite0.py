@@ -103,6 +103,7 @@ def _trunk(network: Lite0 | Lite0Features, x: torch.Tensor) -> torch.Tensor:
 
 #: Lite0's blocks up to the last of stage five (112 channels, stride 16: 14 x 14 at 224 px).
 STRIDE_16_BLOCKS = 11
+STRIDE_16_CHANNELS = 112
 
 
 def stride_16_and_last(network: Lite0 | Lite0Features, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -116,6 +117,19 @@ def stride_16_and_last(network: Lite0 | Lite0Features, x: torch.Tensor) -> tuple
     for block in network._blocks[STRIDE_16_BLOCKS:]:
         x = block(x)
     return finer, x
+
+
+class BothStages(nn.Module):
+    """A view of the trunk whose forward gives (last stage, stride-16 stage): one module to
+    export to ONNX with two outputs. It holds no weights of its own."""
+
+    def __init__(self, trunk: Lite0Features) -> None:
+        super().__init__()
+        self.trunk = trunk
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        finer, last = stride_16_and_last(self.trunk, x)
+        return last, finer
 
 
 class Lite0WeightsError(RuntimeError):

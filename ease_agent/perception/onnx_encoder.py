@@ -19,7 +19,8 @@ class EncoderBackendError(RuntimeError):
 
 
 class OnnxEncoder:
-    def __init__(self, net: torch.nn.Module, input_size: int, threads: int | None) -> None:
+    def __init__(self, net: torch.nn.Module, input_size: int, threads: int | None,
+                 outputs: tuple[str, ...] = ("features",)) -> None:
         try:
             import onnxruntime
         except ImportError:
@@ -29,9 +30,10 @@ class OnnxEncoder:
         buffer = io.BytesIO()
         # The TorchScript exporter: one static graph, a dynamic batch axis for recalibration-size
         # batches; the module is frozen (eval, no grad) so batch norm folds into the convolutions.
-        torch.onnx.export(net.eval(), (example,), buffer, input_names=["image"], output_names=["features"],
-                          dynamic_axes={"image": {0: "batch"}, "features": {0: "batch"}}, opset_version=17,
-                          dynamo=False)
+        # `outputs` names what the module's forward returns, in order (one map, or two stages).
+        dynamic_axes = {name: {0: "batch"} for name in ("image", *outputs)}
+        torch.onnx.export(net.eval(), (example,), buffer, input_names=["image"], output_names=list(outputs),
+                          dynamic_axes=dynamic_axes, opset_version=17, dynamo=False)
         options = onnxruntime.SessionOptions()
         options.intra_op_num_threads = threads or torch.get_num_threads()
         options.inter_op_num_threads = 1
@@ -42,6 +44,7 @@ class OnnxEncoder:
         self.session = onnxruntime.InferenceSession(buffer.getvalue(), options,
                                                     providers=["CPUExecutionProvider"])
 
-    def __call__(self, batch: torch.Tensor) -> torch.Tensor:
+    def __call__(self, batch: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """Every output, in the order named at construction."""
         images = np.ascontiguousarray(batch.numpy())  # ORT takes plain NCHW, not channels-last strides
-        return torch.from_numpy(self.session.run(None, {"image": images})[0])
+        return tuple(torch.from_numpy(output) for output in self.session.run(None, {"image": images}))

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 
 from ease_agent.perception.boundaries import Boundary, BoundaryDetector, DetectorConfig
-from ease_agent.perception.encoder import EncoderConfig, FeatureEncoder
+from ease_agent.perception.encoder import ATTENDED_SHAPES, STRIDE_16, EncoderConfig, FeatureEncoder
 from ease_agent.perception.error_map import DEFAULT_TAU, Attention, attention
 from ease_agent.perception.predictor import EventPredictor, PredictorConfig
 from ease_agent.perception.summary import KeyframeSummary, Summariser
@@ -26,9 +26,42 @@ class PerceptionConfig:
     tau: float = DEFAULT_TAU
     learn: bool = True
 
+    @classmethod
+    def for_encoder(cls, encoder: EncoderConfig) -> PerceptionConfig:
+        """The predictor sized to the stage the encoder attends. On Lite0's stride-16 stage it
+        predicts the change (`residual`): from its first frame its error is where the features
+        moved, where a map-predicting one took over a thousand frames to learn its way there
+        (`benchmarks/measure_lite0_focus_steering.py`)."""
+        channels = ATTENDED_SHAPES[encoder.attended][0]
+        if encoder.attended == STRIDE_16:
+            predictor = PredictorConfig(channels=channels, hidden=channels, residual=True)
+            return cls(encoder=encoder, predictor=predictor)
+        return cls(encoder=encoder)
 
+    def __post_init__(self) -> None:
+        channels = ATTENDED_SHAPES[self.encoder.attended][0]
+        if self.predictor.channels != channels:
+            raise ValueError(f"the predictor reads the {self.encoder.attended} stage's {channels} channels, "
+                             f"not {self.predictor.channels}")
+
+
+#: The policy's attention grid (the Q-network takes alpha at the 7 x 7 of its features).
+POLICY_GRID = 7
 #: Attention before the predictor has made its first prediction: no cell stands out.
-UNIFORM_ALPHA = torch.full((7, 7), 1 / 49)
+UNIFORM_ALPHA = torch.full((POLICY_GRID, POLICY_GRID), 1 / POLICY_GRID**2)
+
+
+def on_policy_grid(alpha: torch.Tensor) -> torch.Tensor:
+    """alpha summed into the policy's 7 x 7 cells (a finer stage's 14 x 14 in 2 x 2 blocks), so
+    it stays a distribution over the same image regions as the features beside it."""
+    rows, cols = alpha.shape
+    if (rows, cols) == (POLICY_GRID, POLICY_GRID):
+        return alpha
+    if rows % POLICY_GRID or cols % POLICY_GRID:
+        raise ValueError(f"a {rows} x {cols} attention does not pool onto the policy's "
+                         f"{POLICY_GRID} x {POLICY_GRID}")
+    blocks = alpha.reshape(POLICY_GRID, rows // POLICY_GRID, POLICY_GRID, cols // POLICY_GRID)
+    return blocks.sum(dim=(1, 3))
 
 
 @dataclass(frozen=True)
@@ -36,15 +69,16 @@ class PerceptionResult:
     frame: int
     features: torch.Tensor  # 320 x 7 x 7, for the policy
     error: float | None  # L_E; None on the first frame
-    cell_error: torch.Tensor | None  # 7 x 7 squared error per grid cell
+    cell_error: torch.Tensor | None  # squared error per cell of the attended stage (7 x 7 or 14 x 14)
     attention: Attention | None
     boundary: Boundary | None
     keyframe: KeyframeSummary | None
 
     @property
     def alpha(self) -> torch.Tensor:
-        """The attention for the policy: alpha, or uniform on the first frame of a stream."""
-        return self.attention.alpha if self.attention is not None else UNIFORM_ALPHA
+        """The attention for the policy, on its 7 x 7 grid: alpha, or uniform on the first frame
+        of a stream. (`attention` keeps the attended stage's own grid, for the focus point.)"""
+        return on_policy_grid(self.attention.alpha) if self.attention is not None else UNIFORM_ALPHA
 
 
 class Perception:
@@ -83,7 +117,9 @@ class Perception:
 
     def step(self, image: np.ndarray, stamp_ns: int = 0) -> PerceptionResult:
         height, width = image.shape[:2]
-        return self.step_features(self.encoder.encode(image)[0], (width, height), image, stamp_ns)
+        features, attended = self.encoder.encode_stages(image)
+        return self.step_features(features[0], (width, height), image, stamp_ns,
+                                  attended=None if attended is None else attended[0])
 
     def step_features(self, features: torch.Tensor, size: tuple[int, int], image: np.ndarray | None = None,
                       stamp_ns: int = 0, attended: torch.Tensor | None = None) -> PerceptionResult:

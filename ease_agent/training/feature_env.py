@@ -11,8 +11,10 @@ frozen, so running it beside the environment changes nothing it computes: its we
 learner's own, passed in (`encoder_state`), so a random encoder's recalibrated statistics are
 the same network in both places (tested).
 
-An observation is the features of every frame the step ran, `repeat` x 320 x 7 x 7: perception
-learns from every frame even when the policy decides every `repeat` frames. `info` carries each
+An observation is a dict: the features of every frame the step ran ("features", `repeat` x 320 x
+7 x 7), and, for an encoder that attends a finer stage, that stage's maps too ("attended",
+`repeat` x 112 x 14 x 14): perception learns from every frame even when the policy decides every
+`repeat` frames. `info` carries each
 frame's tracking reward (`rewards`), how many frames ran (`frames`: fewer when the episode ended
 inside a step, 1 after a reset) and the last frame's truth. Episodes restart at the next step
 (gymnasium's next-step autoreset: the action sent then is ignored).
@@ -30,7 +32,13 @@ import numpy as np
 import torch
 
 from ease_agent.control.primitives import PrimitiveConfig
-from ease_agent.perception.encoder import EMBEDDED, FEATURE_SHAPE, EncoderConfig, FeatureEncoder
+from ease_agent.perception.encoder import (
+    ATTENDED_SHAPES,
+    EMBEDDED,
+    FEATURE_SHAPE,
+    EncoderConfig,
+    FeatureEncoder,
+)
 
 #: The per-step truth handed back (numbers only: the vector environment stacks them per key).
 TRUTH_KEYS = ("tracking_reward", "distance", "bearing", "in_view")
@@ -64,10 +72,21 @@ class FeatureFrames(gym.Wrapper):
     def __init__(self, env: gym.Env, encoder: FeatureEncoder, repeat: int = 1) -> None:
         super().__init__(env)
         self.encoder, self.repeat = encoder, repeat
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (repeat, *FEATURE_SHAPE), np.float32)
+        shapes = {"features": FEATURE_SHAPE}
+        if encoder.attends_finer_stage:
+            shapes["attended"] = ATTENDED_SHAPES[encoder.config.attended]
+        self.observation_space = gym.spaces.Dict({
+            key: gym.spaces.Box(-np.inf, np.inf, (repeat, *size), np.float32)
+            for key, size in shapes.items()})
 
-    def _encode(self, frame: np.ndarray) -> np.ndarray:
-        return self.encoder.encode(frame)[0].numpy()
+    def _empty(self) -> dict[str, np.ndarray]:
+        return {key: np.zeros(space.shape, np.float32) for key, space in self.observation_space.items()}
+
+    def _encode_into(self, observation: dict[str, np.ndarray], index: int, frame: np.ndarray) -> None:
+        features, attended = self.encoder.encode_stages(frame)
+        observation["features"][index] = features[0].numpy()
+        if attended is not None:
+            observation["attended"][index] = attended[0].numpy()
 
     @staticmethod
     def _truth(info: dict[str, Any], rewards: np.ndarray, frames: int) -> dict[str, Any]:
@@ -75,21 +94,29 @@ class FeatureFrames(gym.Wrapper):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):  # type: ignore[override]
         frame, info = self.env.reset(seed=seed, options=options)
-        observation = np.zeros(self.observation_space.shape, np.float32)
-        observation[0] = self._encode(frame)
+        observation = self._empty()
+        self._encode_into(observation, 0, frame)
         return observation, self._truth(info, np.zeros(self.repeat, np.float32), 1)
 
     def step(self, action: int):  # type: ignore[override]
-        observation = np.zeros(self.observation_space.shape, np.float32)
+        observation = self._empty()
         rewards = np.zeros(self.repeat, np.float32)
         terminated = truncated = False
         info: dict[str, Any] = {}
         frames = 0
         while frames < self.repeat and not (terminated or truncated):
             frame, reward, terminated, truncated, info = self.env.step(action)
-            observation[frames], rewards[frames] = self._encode(frame), reward
+            self._encode_into(observation, frames, frame)
+            rewards[frames] = reward
             frames += 1
         return observation, float(rewards.sum()), terminated, truncated, self._truth(info, rewards, frames)
+
+
+def frames_of(observations: dict[str, np.ndarray], env: int) -> list[dict[str, np.ndarray]]:
+    """One environment's part of a vector step's observation, frame by frame: each frame's
+    {"features"} (and {"attended"}), in the order they ran."""
+    mine = {key: value[env] for key, value in observations.items()}
+    return [{key: value[index] for key, value in mine.items()} for index in range(len(mine["features"]))]
 
 
 def make_feature_env(spec: FeatureEnvSpec) -> FeatureFrames:

@@ -40,7 +40,7 @@ from ease_agent.control.replay import NO_ACTION
 from ease_agent.control.reward import VARIANTS, reward
 from ease_agent.optim import load_optimiser_state
 from ease_agent.perception.pipeline import Perception, PerceptionConfig, PerceptionResult
-from ease_agent.training.feature_env import FeatureEnvSpec, InTurnVectorEnv, feature_envs
+from ease_agent.training.feature_env import FeatureEnvSpec, InTurnVectorEnv, feature_envs, frames_of
 from sim_twin.env import EaseTrackEnv
 
 log = logging.getLogger(__name__)
@@ -212,14 +212,16 @@ class Trainer:
         c = self.config
         return result.attention.point if result.attention is not None else (c.width / 2, c.height / 2)
 
-    def _perceive(self, stream: Stream, features: np.ndarray) -> PerceptionResult:
+    def _perceive(self, stream: Stream, frame: dict[str, np.ndarray]) -> PerceptionResult:
         size = (self.config.width, self.config.height)
-        return stream.perception.step_features(torch.from_numpy(features), size)
+        finer = frame.get("attended")
+        attended = None if finer is None else torch.from_numpy(finer)
+        return stream.perception.step_features(torch.from_numpy(frame["features"]), size, attended=attended)
 
-    def _begin(self, stream: Stream, features: np.ndarray) -> None:
+    def _begin(self, stream: Stream, frame: dict[str, np.ndarray]) -> None:
         stream.perception.reset()
         stream.policy.reset()
-        stream.result = self._perceive(stream, features)
+        stream.result = self._perceive(stream, frame)
         stream.episode = next(self._episode_ids)
         stream.tracking, stream.frames, stream.restarting = 0.0, 0, False
 
@@ -235,12 +237,12 @@ class Trainer:
         self.progress.decisions += 1
         return stream.action
 
-    def _take(self, stream: Stream, features: np.ndarray, frames: int, tracking: np.ndarray,
+    def _take(self, stream: Stream, observed: list[dict[str, np.ndarray]], frames: int, tracking: np.ndarray,
               terminated: bool, truncated: bool, on_step: OnStep | None) -> int:
-        """What one environment's step brought: perceive each frame, store the decision with its
-        summed reward; returns the frames it ran."""
+        """What one environment's step brought (`observed`: its frames, `frames_of`): perceive
+        each frame, store the decision with its summed reward; returns the frames it ran."""
         if stream.restarting:  # this step was the reset
-            self._begin(stream, features[0])
+            self._begin(stream, observed[0])
             return 0
         c, total = self.config, 0.0
         # The run ends at exactly `steps` frames: another environment's may be the last ones.
@@ -248,7 +250,7 @@ class Trainer:
         if frames == 0:
             return 0
         for index in range(frames):
-            result = self._perceive(stream, features[index])
+            result = self._perceive(stream, observed[index])
             frame_tracking = float(tracking[index])
             r = reward(c.variant, self._focus(result), c.width, c.height, tracking_reward=frame_tracking)
             total += r
@@ -291,7 +293,7 @@ class Trainer:
         first_seed = c.seed + 1000 * (self.progress.episode + 1)
         observations, _ = self.envs.reset(seed=[first_seed + index for index in range(c.environments)])
         for index, stream in enumerate(self.streams):
-            self._begin(stream, observations[index][0])
+            self._begin(stream, frames_of(observations, index)[0])
         started = time.monotonic() - self.progress.seconds
         while self.progress.step < c.steps:
             self.envs.step_async(np.array([self._decide(stream) for stream in self.streams]))
@@ -299,7 +301,7 @@ class Trainer:
             observations, _, terminated, truncated, info = self.envs.step_wait()
             for index, stream in enumerate(self.streams):
                 ended = bool(terminated[index]), bool(truncated[index])
-                ran = self._take(stream, observations[index], int(info["frames"][index]),
+                ran = self._take(stream, frames_of(observations, index), int(info["frames"][index]),
                                  info["rewards"][index], *ended, on_step)
                 if self.progress.step > c.stage_one_steps:
                     self._frames_to_update += min(ran, self.progress.step - c.stage_one_steps)

@@ -105,11 +105,17 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         raise UsageError(str(exc)) from None
     out = args.out or Path("runs") / time.strftime("eval-%Y%m%d-%H%M%S")
     store = EpisodeStore(out / "episodes")
-    wanted = [job.key for job in jobs(config)]
-    held = frozenset(key for key in wanted if key in store)
+    todo = jobs(config)
+    wanted = [job.key for job in todo]
+    models = {job.policy: job.model for job in todo}
+    held = frozenset(job.key for job in todo if store.holds(job.key, job.model))
     if held and not args.resume:
         raise UsageError(f"{out} already holds {len(held)} of these {len(wanted)} episodes; add --resume "
                          "to run only the others, or choose another --out")
+    replaced = sum(job.key in store and job.key not in held for job in todo)
+    if replaced:
+        print(f"ease eval: {replaced} episode(s) in {store.folder} were run with another checkpoint than "
+              "the one named now; they run again", file=sys.stderr)
     if store.damaged_lines:
         print(f"ease eval: {store.damaged_lines} damaged line(s) in {store.folder} skipped; "
               "their episodes run again", file=sys.stderr)
@@ -122,7 +128,8 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         def done(trace) -> None:  # type: ignore[no-untyped-def]
             # Each scenario's first episode in detail: the plots draw it.
             detail = trace.seed == first_seed
-            store.add(episode_record(trace, horizons, config.frames, version, detail=detail))
+            store.add(episode_record(trace, horizons, config.frames, version, detail=detail,
+                                     model=models[trace.policy]))
             bar.set_postfix_str(f"{trace.policy}/{trace.scenario} AR {trace.score.reward:.0f}", refresh=False)
             bar.update()
         try:

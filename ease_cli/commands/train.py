@@ -72,6 +72,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "from its package; no label of the twin), random (a seeded random B0), or a "
                              "B0 state-dict file, such as `ease pretrain`'s twin-pretrained encoder, which "
                              "was supervised by the twin's person masks (kept in the checkpoint)")
+    parser.add_argument("--attend", choices=("stride16", "last"),
+                        help="the encoder stage the predictor learns on and the attention comes from: "
+                             "Lite0's stride-16 stage (default with --encoder imagenet; where a label-free "
+                             "error map finds the person) or the last stage, the policy's own features "
+                             "(B0's only one)")
     curriculum = parser.add_argument_group("curriculum (simpler episodes than the scenario's own)")
     curriculum.add_argument("--episode-steps", type=int, help="end episodes after this many steps (500)")
     curriculum.add_argument("--target-bearing", type=_bearing_range, metavar="LOW,HIGH",
@@ -102,18 +107,21 @@ def _given(args: argparse.Namespace, *names: str) -> dict[str, object]:
     return {name: getattr(args, name) for name in names if getattr(args, name) is not None}
 
 
-def _encoder(choice: str, backend: str) -> EncoderConfig:
-    """--encoder: Lite0's ImageNet weights, a seeded random B0, or a B0 state-dict file."""
-    from ease_agent.perception.encoder import LITE0, EncoderConfig
+def _encoder(choice: str, backend: str, attend: str | None) -> EncoderConfig:
+    """--encoder: Lite0's ImageNet weights (attending its stride-16 stage unless --attend last),
+    a seeded random B0, or a B0 state-dict file."""
+    from ease_agent.perception.encoder import LAST, LITE0, STRIDE_16, EncoderConfig
 
-    if choice == "imagenet":
-        return EncoderConfig(weights="imagenet", architecture=LITE0, backend=backend)
-    if choice == "random":
-        return EncoderConfig(weights="random", backend=backend)
-    if not Path(choice).is_file():
-        raise UsageError(f"--encoder {choice} does not exist; give imagenet, random, or a state-dict file "
-                         "(`ease pretrain` makes one)")
-    return EncoderConfig(weights=choice, backend=backend)
+    try:
+        if choice == "imagenet":
+            return EncoderConfig(weights="imagenet", architecture=LITE0, backend=backend,
+                                 attended=attend or STRIDE_16)
+        if choice != "random" and not Path(choice).is_file():
+            raise UsageError(f"--encoder {choice} does not exist; give imagenet, random, or a state-dict "
+                             "file (`ease pretrain` makes one)")
+        return EncoderConfig(weights=choice, backend=backend, attended=attend or LAST)
+    except ValueError as exc:  # --attend stride16 on B0
+        raise UsageError(f"--attend {attend}: {exc}") from None
 
 
 def run(args: argparse.Namespace, bus: BusOptions) -> int:
@@ -131,12 +139,13 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         raise UsageError(f"--device {args.device}: this machine has no CUDA device; use --device cpu")
     if args.threads:
         torch.set_num_threads(args.threads)
-    encoder = _encoder(args.encoder, args.encoder_backend)
+    encoder = _encoder(args.encoder, args.encoder_backend, args.attend)
     try:
         config = TrainConfig(
             variant=args.variant, scenario=args.scenario, steps=args.steps, stage_one_steps=args.stage_one,
             update_every=args.update_every, checkpoint_every=args.checkpoint_every, seed=args.seed,
-            device=args.device, env_options=_env_options(args), perception=PerceptionConfig(encoder=encoder),
+            device=args.device, env_options=_env_options(args),
+            perception=PerceptionConfig.for_encoder(encoder),
             environment_processes=not args.in_process, **_given(args, "environments", "action_repeat"),
             dqn=DqnConfig(hidden=args.hidden, learning_rate=args.learning_rate, gamma=args.gamma,
                           batch=args.batch, target_sync_every=args.target_sync, n_step=args.n_step,

@@ -10,6 +10,7 @@ import torch
 from ease_agent import checkpoint
 from ease_agent.control.primitives import PrimitiveConfig
 from ease_agent.control.q_network import LstmQNetwork
+from ease_agent.perception.encoder import LITE0, STRIDE_16
 from ease_agent.perception.pipeline import Perception
 
 
@@ -69,6 +70,10 @@ def test_the_shipped_checkpoints_load(variant: str) -> None:
     path = shipped(variant)
     loaded = checkpoint.load(path)
     assert (loaded.info["variant"], loaded.info["scenario"]) == (variant, "room") and loaded.info["steps"] > 0
-    assert path.stat().st_size < 12 * 2**20  # small enough to commit, the pretrained encoder included
-    assert loaded.perception.config.encoder.weights == "embedded"  # runs without any other file
+    assert path.stat().st_size < 2 * 2**20  # small enough to commit: the encoder is named, not stored
+    # No label of the twin in the perception of any of them: Lite0's ImageNet weights (from its
+    # package, named by digest), the predictor and the attention on its stride-16 stage.
+    encoder = loaded.perception.config.encoder
+    assert (encoder.weights, encoder.architecture, encoder.attended) == ("imagenet", LITE0, STRIDE_16)
+    assert loaded.perception.config.predictor.channels == 112 and loaded.perception.config.predictor.residual
     assert DEFAULT_CHECKPOINT == shipped("ease")

@@ -71,22 +71,26 @@ def test_batchnorm_recalibration_makes_random_features_well_scaled(twin_frames) 
     assert not encoder.net.training
 
 
-def test_the_onnxruntime_backend_gives_the_torch_features(twin_frames) -> None:  # type: ignore[no-untyped-def]
-    from ease_agent.models import DEFAULT_CHECKPOINT
-
-    torch_model = checkpoint.load(DEFAULT_CHECKPOINT, backend="torch").perception.encoder
-    onnx_model = checkpoint.load(DEFAULT_CHECKPOINT, backend="onnxruntime").perception.encoder
+def test_the_onnxruntime_backend_gives_the_torch_features(twin_frames, small_checkpoint) -> None:  # type: ignore[no-untyped-def]
+    # A seeded random B0 recalibrated in the twin, from its checkpoint (Lite0's ONNX twin is
+    # tested in test_lite0_encoder.py).
+    torch_model = checkpoint.load(small_checkpoint, backend="torch").perception.encoder
+    onnx_model = checkpoint.load(small_checkpoint, backend="onnxruntime").perception.encoder
     for frame in twin_frames[:3]:
         expected, got = torch_model.encode(frame), onnx_model.encode(frame)
         assert got.shape == expected.shape == (1, 320, 7, 7)
         assert float((got - expected).abs().max()) < 1e-4 * float(expected.abs().max())
     batch = onnx_model.encode(twin_frames[:4])  # a batch, as recalibration uses
     assert batch.shape == (4, 320, 7, 7)
-    # After the weights change (recalibration), the session follows them.
+    # After the weights change (recalibration), the session follows them. Statistics from 8
+    # frames leave some channels' variance tiny, which magnifies float differences (measured
+    # 1.0e-4 of the scale); a stale session would be off by the features' own size.
+    before = onnx_model.encode(twin_frames[5])
     onnx_model.recalibrate_batchnorm(twin_frames[:8], batch_size=4)
     torch_model.net.load_state_dict(onnx_model.net.state_dict())
     expected, got = torch_model.encode(twin_frames[5]), onnx_model.encode(twin_frames[5])
-    assert float((got - expected).abs().max()) < 1e-4 * float(expected.abs().max())
+    assert float((got - expected).abs().max()) < 1e-3 * float(expected.abs().max())
+    assert float((before - expected).abs().max()) > 0.1 * float(expected.abs().max())
 
 
 def test_an_unknown_backend_is_refused() -> None:

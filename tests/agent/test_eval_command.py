@@ -14,8 +14,11 @@ from pathlib import Path
 
 import cv2
 import pytest
+import torch
 from processes import alive, children_of
 from waiting import wait_for
+
+from ease_agent.evaluation.policies import model_identity
 
 EASE = str(Path(sys.executable).parent / "ease")
 HEADLINE = {"episodes", "session", "advat"}
@@ -131,6 +134,34 @@ def test_a_long_evaluation_goes_on_where_it_stopped(tmp_path: Path) -> None:
     first_ar = json.loads(first.stdout.splitlines()[-1])["policies"]["stop"]["room"]["session"]["AR"]["mean"]
     assert details["stop"]["room"]["per_episode"][0]["session"]["AR"] == pytest.approx(first_ar, abs=1e-3)
     assert "held from earlier sittings" in (out / "report.md").read_text()
+
+
+def test_episodes_of_a_replaced_checkpoint_run_again_with_the_new_one(tmp_path: Path,
+                                                                     small_checkpoint: Path) -> None:
+    """A learned policy's record names its checkpoint by digest: resumed with another checkpoint
+    for the same policy, the store's episodes are not taken for the new model's; they run again."""
+    out, other = tmp_path / "eval", tmp_path / "other.pt"
+    payload = torch.load(small_checkpoint, weights_only=True)
+    payload["info"] = {"variant": "ease", "retrained": True}  # another file, another digest
+    torch.save(payload, other)
+    args = ("--policies", "ease_focus_pid,stop", "--episodes", "1", "--frames", "30", "--workers", "1",
+            "--out", str(out), "--resume", "--json")
+    first = ease_eval(*args, "--checkpoint", f"ease={small_checkpoint}")
+    assert first.returncode == 0, first.stderr
+    focus_file = out / "episodes" / "ease_focus_pid--room.jsonl"
+    [record] = [json.loads(line) for line in focus_file.read_text().splitlines()]
+    assert record["checkpoint"] == model_identity(small_checkpoint)
+    assert "checkpoint" not in json.loads((out / "episodes" / "stop--room.jsonl").read_text())
+    again = ease_eval(*args, "--checkpoint", f"ease={small_checkpoint}")
+    assert "another checkpoint" not in again.stderr  # the same one: held
+    assert json.loads((out / "results.json").read_text())["config"]["resumed_episodes"] == 2
+    replaced = ease_eval(*args, "--checkpoint", f"ease={other}")
+    assert replaced.returncode == 0, replaced.stderr
+    assert "1 episode(s)" in replaced.stderr and "another checkpoint" in replaced.stderr
+    lines = focus_file.read_text().splitlines()
+    assert [json.loads(line)["checkpoint"] for line in lines] == [model_identity(small_checkpoint),
+                                                                 model_identity(other)]
+    assert json.loads((out / "results.json").read_text())["config"]["resumed_episodes"] == 1  # stop only
 
 
 def test_eval_scores_a_scenario_file_and_names_a_bad_key(tmp_path: Path) -> None:

@@ -17,7 +17,7 @@ from skimage import data
 from ease_agent import checkpoint
 from ease_agent.control.primitives import INDEX, PRIMITIVES
 from ease_agent.control.q_network import LstmQNetwork
-from ease_agent.perception.encoder import LITE0, EncoderConfig, EncoderWeightsError, FeatureEncoder
+from ease_agent.perception.encoder import LITE0, STRIDE_16, EncoderConfig, EncoderWeightsError, FeatureEncoder
 from ease_agent.perception.lite0 import (
     MEAN,
     STD,
@@ -141,3 +141,57 @@ def test_the_stride_16_stage_comes_from_the_same_pass_and_finds_a_walking_person
         world.close()
     finer, last = hits["finer"] / frames, hits["last"] / frames
     assert frames > 60 and finer > 0.65 and finer > last + 0.08, (frames, finer, last)
+
+
+def _attending(backend: str = "torch") -> EncoderConfig:
+    return EncoderConfig(weights="imagenet", architecture=LITE0, attended=STRIDE_16, backend=backend)
+
+
+def test_an_encoder_attending_the_stride_16_stage_hands_it_out_beside_the_features(twin_frames) -> None:  # type: ignore[no-untyped-def]
+    """Both stages from one pass, in torch and through ONNX Runtime's two outputs alike; an
+    encoder attending its last stage hands out nothing more; B0 has no stride-16 stage to attend."""
+    torch_encoder, onnx_encoder = FeatureEncoder(_attending()), FeatureEncoder(_attending("onnxruntime"))
+    for frame in twin_frames[:2]:
+        with torch.inference_mode():
+            finer, last = stride_16_and_last(torch_encoder.net, torch_encoder.preprocess(frame))
+        features, attended = torch_encoder.encode_stages(frame)
+        assert torch.equal(features, last) and torch.equal(attended, finer)
+        onnx_features, onnx_attended = onnx_encoder.encode_stages(frame)
+        assert onnx_attended.shape == (1, 112, 14, 14) and onnx_features.shape == (1, 320, 7, 7)
+        assert float((onnx_attended - finer).abs().max()) < 1e-4 * float(finer.abs().max())
+        assert float((onnx_features - last).abs().max()) < 1e-4 * float(last.abs().max())
+        assert torch.equal(onnx_encoder.encode(frame), onnx_features)
+    plain = FeatureEncoder(EncoderConfig(weights="imagenet", architecture=LITE0, backend="onnxruntime"))
+    assert plain.encode_stages(twin_frames[0])[1] is None
+    with pytest.raises(ValueError, match="stride-16 attended stage is efficientnet_lite0's"):
+        EncoderConfig(attended=STRIDE_16)
+    with pytest.raises(ValueError, match="unknown attended stage 'middle'"):
+        EncoderConfig(architecture=LITE0, attended="middle")
+
+
+def test_perception_on_the_stride_16_stage_focuses_on_its_grid_and_gives_the_policy_7_by_7(
+        tmp_path: Path, twin_frames) -> None:  # type: ignore[no-untyped-def]
+    """The predictor learns on 112 x 14 x 14, alpha and u_t come from that grid, and the policy's
+    alpha is the same distribution summed into 7 x 7 blocks; a checkpoint keeps the stage, and a
+    predictor of the wrong width for it is refused."""
+    config = PerceptionConfig.for_encoder(_attending("onnxruntime"))
+    assert config.predictor.channels == 112 and config.predictor.residual
+    perception = Perception(config)
+    for frame in twin_frames[:4]:
+        result = perception.step(frame)
+    assert result.cell_error is not None and result.cell_error.shape == (14, 14)
+    fine = result.attention.alpha
+    assert fine.shape == (14, 14) and result.alpha.shape == (7, 7)
+    assert float(result.alpha.sum()) == pytest.approx(1.0, abs=1e-5)
+    row, col = result.attention.cell
+    assert float(result.alpha[row // 2, col // 2]) >= float(fine[row, col])  # its block holds the peak
+    assert float(result.alpha[0, 0]) == pytest.approx(float(fine[:2, :2].sum()), rel=1e-5)
+    width, height = twin_frames[0].shape[1], twin_frames[0].shape[0]
+    assert result.attention.point == pytest.approx(((col + 0.5) * width / 14, (row + 0.5) * height / 14))
+    path = tmp_path / "agent.pt"
+    checkpoint.save(path, checkpoint.AgentModel(perception, LstmQNetwork(hidden=16)), compact=True)
+    loaded = checkpoint.load(path, backend="onnxruntime")
+    assert loaded.perception.encoder.config.attended == STRIDE_16
+    assert loaded.perception.config.predictor == config.predictor
+    with pytest.raises(ValueError, match="reads the stride16 stage's 112 channels, not 320"):
+        PerceptionConfig(encoder=_attending())

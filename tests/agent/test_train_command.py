@@ -31,6 +31,8 @@ def test_train_checkpoints_and_resumes(tmp_path: Path) -> None:
     # By default the encoder is Lite0's ImageNet weights (nothing from the twin), named by digest.
     encoder = model.perception.encoder.config
     assert (encoder.architecture, encoder.weights) == ("efficientnet_lite0", "imagenet")
+    # ... the predictor and the attention on its stride-16 stage, the predictor residual.
+    assert encoder.attended == "stride16" and model.perception.config.predictor.residual
     # Without --resume an existing run is not overwritten.
     again = train("--steps", "30", *common)
     assert again.returncode == 2 and "--resume" in again.stderr
@@ -57,3 +59,6 @@ def test_train_explains_bad_requests(tmp_path: Path) -> None:
     assert actions.returncode == 2 and "comma-separated list of walk" in actions.stderr
     nothing = train("--steps", "10", "--stage-one", "5", "--resume", "--out", str(tmp_path / "w"))
     assert nothing.returncode == 2 and "nothing to resume" in nothing.stderr
+    b0 = train("--encoder", "random", "--attend", "stride16", "--out", str(tmp_path / "s"))
+    assert b0.returncode == 2 and "--attend stride16" in b0.stderr and "efficientnet_b0 attends its last" \
+        in b0.stderr and "Traceback" not in b0.stderr

@@ -15,7 +15,7 @@ from ease_agent import checkpoint
 from ease_agent.control.controller import EaseController
 from ease_agent.control.dqn import DqnConfig
 from ease_agent.control.replay import NO_ACTION
-from ease_agent.perception.encoder import EncoderConfig, FeatureEncoder
+from ease_agent.perception.encoder import LITE0, STRIDE_16, EncoderConfig, FeatureEncoder
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
 from ease_agent.training.feature_env import FeatureEnvSpec, feature_envs, make_feature_env
 from ease_agent.training.trainer import TrainConfig, Trainer
@@ -46,7 +46,9 @@ def test_each_frame_is_encoded_by_the_learners_encoder_and_a_step_holds_the_acti
     wrapped = make_feature_env(spec_of(calibrated))
     plain = EaseTrackEnv("room", max_steps=5)
     try:
-        features, info = wrapped.reset(seed=11)
+        observation, info = wrapped.reset(seed=11)
+        features = observation["features"]
+        assert set(observation) == {"features"}  # B0 attends its last stage: nothing else to hand over
         frame, _ = plain.reset(seed=11)
         expected = calibrated.encoder.encode(frame)[0].numpy()
         np.testing.assert_allclose(features[0], expected, rtol=1e-4, atol=1e-4)
@@ -54,7 +56,8 @@ def test_each_frame_is_encoded_by_the_learners_encoder_and_a_step_holds_the_acti
         fresh = FeatureEncoder(ENCODER).encode(frame)[0].numpy()  # the statistics before calibration
         assert not np.allclose(features[0], fresh, atol=1e-2)
 
-        features, total, terminated, truncated, info = wrapped.step(3)
+        observation, total, terminated, truncated, info = wrapped.step(3)
+        features = observation["features"]
         rewards = []
         for index in range(3):  # the same primitive for each of the three frames
             frame, reward, *_ = plain.step(3)
@@ -65,7 +68,8 @@ def test_each_frame_is_encoded_by_the_learners_encoder_and_a_step_holds_the_acti
         np.testing.assert_allclose(info["rewards"], rewards, rtol=1e-6)
         assert total == pytest.approx(sum(rewards))
         # Two frames are left of the five: the step ends with the episode, the rest is empty.
-        features, _, _, truncated, info = wrapped.step(3)
+        observation, _, _, truncated, info = wrapped.step(3)
+        features = observation["features"]
         assert truncated and info["frames"] == 2 and features[:2].any() and not features[2].any()
     finally:
         wrapped.close()
@@ -79,11 +83,11 @@ def test_environments_in_spawned_processes_give_what_this_process_gives(calibrat
     for processes in (True, False):
         envs = feature_envs(replace(spec, own_process=processes), 2, processes=processes)
         try:
-            features, _ = envs.reset(seed=[5, 6])
-            steps = [(features, np.ones(2, int))]
+            observations, _ = envs.reset(seed=[5, 6])
+            steps = [(observations["features"], np.ones(2, int))]
             for actions in ([0, 3], [4, 2], [1, 1], [3, 4]):
-                features, rewards, terminated, truncated, info = envs.step(np.array(actions))
-                steps.append((features, info["frames"]))
+                observations, rewards, terminated, truncated, info = envs.step(np.array(actions))
+                steps.append((observations["features"], info["frames"]))
             runs.append(steps)
         finally:
             envs.close()
@@ -157,3 +161,35 @@ def test_two_environments_feed_one_learner_with_episodes_of_their_own(tmp_path: 
     assert weights is trainer.perception.predictor.model  # one predictor learns from both
     assert all(stream.perception.predictor.updates > 0 for stream in trainer.streams)
     assert torch.equal(torch.tensor(sorted(rings[0] | rings[1])), torch.arange(len(rings[0] | rings[1])))
+
+
+def test_an_encoder_attending_its_stride_16_stage_hands_both_stages_to_the_learner(tmp_path: Path) -> None:
+    """Lite0 attending its stride-16 stage: each frame's observation carries that stage's map
+    beside the policy's features (as the encoder gives them), the learner's predictor learns on
+    it, and the checkpoint it writes attends the same stage."""
+    encoder = EncoderConfig(weights="imagenet", architecture=LITE0, attended=STRIDE_16, backend="onnxruntime")
+    reference = FeatureEncoder(encoder)
+    wrapped = make_feature_env(FeatureEnvSpec(encoder=encoder, encoder_state=reference.net.state_dict(),
+                                              repeat=2, env_options={"max_steps": 5}))
+    plain = EaseTrackEnv("room", max_steps=5)
+    try:
+        observation, _ = wrapped.reset(seed=4)
+        plain.reset(seed=4)
+        observation, *_ = wrapped.step(2)
+        frame = plain.step(2)[0]
+        frame = plain.step(2)[0]  # the step's second frame
+        assert observation["attended"].shape == (2, 112, 14, 14)
+        features, attended = reference.encode_stages(frame)
+        np.testing.assert_allclose(observation["attended"][1], attended[0].numpy(), rtol=1e-4, atol=1e-4)
+        np.testing.assert_allclose(observation["features"][1], features[0].numpy(), rtol=1e-4, atol=1e-4)
+    finally:
+        wrapped.close()
+        plain.close()
+    trainer = Trainer(small_config(perception=PerceptionConfig.for_encoder(encoder), steps=24), tmp_path)
+    try:
+        trainer.run()
+    finally:
+        trainer.close()
+    assert trainer.perception.predictor.updates > 0
+    assert trainer.streams[0].result is not None and trainer.streams[0].result.cell_error.shape == (14, 14)
+    assert checkpoint.load(tmp_path / "agent.pt").perception.encoder.config.attended == STRIDE_16

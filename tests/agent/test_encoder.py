@@ -72,14 +72,16 @@ def test_batchnorm_recalibration_makes_random_features_well_scaled(twin_frames) 
 
 
 def test_the_onnxruntime_backend_gives_the_torch_features(twin_frames, small_checkpoint) -> None:  # type: ignore[no-untyped-def]
-    # A seeded random B0 recalibrated in the twin, from its checkpoint (Lite0's ONNX twin is
-    # tested in test_lite0_encoder.py).
+    # A seeded random B0 recalibrated in the twin, from its checkpoint (Lite0's ImageNet weights
+    # through ONNX Runtime are tested in test_lite0_encoder.py, within 1e-4). Random weights are
+    # badly conditioned: features up to about 90 and, under torch's portable kernels, ORT within
+    # 1.1e-4 of that scale (measured in CI); weights that do not match are off by the scale itself.
     torch_model = checkpoint.load(small_checkpoint, backend="torch").perception.encoder
     onnx_model = checkpoint.load(small_checkpoint, backend="onnxruntime").perception.encoder
     for frame in twin_frames[:3]:
         expected, got = torch_model.encode(frame), onnx_model.encode(frame)
         assert got.shape == expected.shape == (1, 320, 7, 7)
-        assert float((got - expected).abs().max()) < 1e-4 * float(expected.abs().max())
+        assert float((got - expected).abs().max()) < 1e-3 * float(expected.abs().max())
     batch = onnx_model.encode(twin_frames[:4])  # a batch, as recalibration uses
     assert batch.shape == (4, 320, 7, 7)
     # After the weights change (recalibration), the session follows them. Statistics from 8

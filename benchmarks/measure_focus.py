@@ -16,18 +16,14 @@ from __future__ import annotations
 
 import argparse
 import random
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import torch
-import torchvision
 from common import finish, twin_frames
 
-from ease_agent import checkpoint
 from ease_agent.control.primitives import PRIMITIVES
-from ease_agent.models import DEFAULT_CHECKPOINT
 from ease_agent.perception.encoder import LITE0, EncoderConfig
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
 from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
@@ -74,32 +70,33 @@ def focus_on_person(encoder: EncoderConfig, episodes: int, steps: int) -> dict[s
             "frames": len(distances), "frames_off_centre": len(same_side)}
 
 
-def shipped_encoder(folder: Path) -> Path:
-    """The twin-pretrained encoder the shipped checkpoint carries, as a state-dict file."""
-    path = folder / "shipped_encoder.pt"
-    # The file layout `ease pretrain` writes: all of B0's `features`, of which the encoder uses
-    # the first eight blocks (the ninth, never run, stays as built).
-    features = torchvision.models.efficientnet_b0(weights=None).features
-    features[:8].load_state_dict(checkpoint.load(DEFAULT_CHECKPOINT).perception.encoder.net.state_dict())
-    torch.save({f"features.{k}": v for k, v in features.state_dict().items()}, path)
-    return path
+#: Where `ease pretrain --out runs/person_encoder.pt` (docs/control.md) leaves the twin-pretrained B0.
+TWIN_PRETRAINED = Path("runs/person_encoder.pt")
+
+
+def twin_pretrained_encoder(weights: str | None) -> str:
+    """The twin-pretrained B0's state-dict file (supervised by the twin's person masks). The
+    shipped checkpoints carried it until they were retrained on the label-free Lite0; now it is
+    `ease pretrain`'s file, which this refuses to guess at."""
+    path = Path(weights) if weights else TWIN_PRETRAINED
+    if not path.is_file():
+        raise SystemExit(f"no twin-pretrained encoder at {path}: make one with `ease pretrain --out "
+                         f"{TWIN_PRETRAINED}` (16 min) or give its file")
+    return str(path)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--weights",
-                        help="a twin-pretrained encoder (ease pretrain); default: the shipped one")
+                        help=f"the twin-pretrained encoder (ease pretrain; default {TWIN_PRETRAINED})")
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--steps", type=int, default=300)
     args = parser.parse_args()
     torch.set_num_threads(2)
-    with tempfile.TemporaryDirectory() as folder:
-        pretrained = args.weights or str(shipped_encoder(Path(folder)))
-        encoders = {"random": EncoderConfig(weights="random"),
-                    "lite0_imagenet": EncoderConfig(weights="imagenet", architecture=LITE0),
-                    "pretrained": EncoderConfig(weights=pretrained)}
-        record = {name: focus_on_person(encoder, args.episodes, args.steps)
-                  for name, encoder in encoders.items()}
+    encoders = {"random": EncoderConfig(weights="random"),
+                "lite0_imagenet": EncoderConfig(weights="imagenet", architecture=LITE0),
+                "pretrained": EncoderConfig(weights=twin_pretrained_encoder(args.weights))}
+    record = {name: focus_on_person(encoder, args.episodes, args.steps) for name, encoder in encoders.items()}
     finish("focus", record, quick=False)
 
 

@@ -3,8 +3,8 @@ shipped per-cell LSTM predictor (at its learning rate, at ten times it, and resi
 `PredictorConfig.residual`), plain frame difference, and a candidate predictor that sees each
 cell's neighbours and the robot's own turn (`EgoConvPredictor`, below), on EfficientNet-Lite0's
 ImageNet features (no label of the twin) at its last stage (320 x 7 x 7, what the agent uses)
-and at its stride-16 stage (112 x 14 x 14), and, for reference, on the shipped twin-pretrained
-B0 (supervised by the twin's person masks).
+and at its stride-16 stage (112 x 14 x 14), and, for reference, on the twin-pretrained B0
+(supervised by the twin's person masks; `ease pretrain`'s file, `--b0-weights`).
 
 Three room episodes (seeds 500-502, the person starting within +-34 degrees), the robot driving
 random primitives held 5 to 30 frames; each predictor learns online over the three episodes
@@ -25,20 +25,17 @@ from __future__ import annotations
 import argparse
 import math
 import random
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
 from common import finish
-from measure_focus import drive_at_random, shipped_encoder
+from measure_focus import TWIN_PRETRAINED, drive_at_random, twin_pretrained_encoder
 
 from ease_agent.control.target_filter import TargetFilter
-from ease_agent.perception.encoder import LITE0, EncoderConfig, FeatureEncoder
+from ease_agent.perception.encoder import LITE0, STRIDE_16, EncoderConfig, FeatureEncoder
 from ease_agent.perception.error_map import attention
-from ease_agent.perception.lite0 import stride_16_and_last
 from ease_agent.perception.predictor import EventPredictor, PredictorConfig
 from sim_twin.world import TwinWorld, WorldConfig
 
@@ -205,21 +202,22 @@ def score(make: Callable[[int], Signal], episodes: list[Episode], name: str, pas
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="one short episode, nothing written")
+    parser.add_argument("--b0-weights",
+                        help=f"the twin-pretrained B0 (ease pretrain; default {TWIN_PRETRAINED})")
     args = parser.parse_args()
     torch.set_num_threads(1)
     seeds, steps = ([500], 120) if args.quick else ([500, 501, 502], 400)
-    with tempfile.TemporaryDirectory() as folder:
-        lite0 = FeatureEncoder(EncoderConfig(weights="imagenet", architecture=LITE0))
-        b0 = FeatureEncoder(EncoderConfig(weights=str(shipped_encoder(Path(folder)))))
+    lite0 = FeatureEncoder(EncoderConfig(weights="imagenet", architecture=LITE0, attended=STRIDE_16))
+    b0 = FeatureEncoder(EncoderConfig(weights=twin_pretrained_encoder(args.b0_weights)))
 
-        def maps(image: np.ndarray) -> dict[str, torch.Tensor]:
-            with torch.inference_mode():
-                finer, last = stride_16_and_last(lite0.net, lite0.preprocess(image))
-            return {"lite0_imagenet (last stage, 320 x 7 x 7)": last[0],
-                    "lite0_imagenet (stride 16, 112 x 14 x 14)": finer[0],
-                    "b0_twin_pretrained (supervised, 320 x 7 x 7)": b0.encode(image)[0]}
+    def maps(image: np.ndarray) -> dict[str, torch.Tensor]:
+        last, finer = lite0.encode_stages(image)
+        assert finer is not None
+        return {"lite0_imagenet (last stage, 320 x 7 x 7)": last[0],
+                "lite0_imagenet (stride 16, 112 x 14 x 14)": finer[0],
+                "b0_twin_pretrained (supervised, 320 x 7 x 7)": b0.encode(image)[0]}
 
-        episodes = collect(maps, seeds, steps)
+    episodes = collect(maps, seeds, steps)
     record: dict[str, object] = {name: {signal: score(make, episodes, name, passes=2)
                                         for signal, make in SIGNALS.items()} for name in episodes[0].features}
     record["episodes"] = {"scenario": "room", "seeds": seeds, "steps": steps}

@@ -144,6 +144,9 @@ class FeatureEncoder:
             self._mean, self._std = IMAGENET_MEAN, IMAGENET_STD
         self.net.eval().requires_grad_(False)
         self.net = self.net.to(memory_format=torch.channels_last)
+        # What a pass runs: the trunk, or a weightless view of it that also returns the stride-16
+        # stage (built once, not per frame; it shares the trunk's weights, so reloads reach it).
+        self._stages = lite0.BothStages(self.net) if self.attends_finer_stage else self.net
         self._onnx: OnnxEncoder | None = None  # built at the first frame, from the weights then
 
     def weights_changed(self) -> None:
@@ -178,14 +181,13 @@ class FeatureEncoder:
         """The policy's features and, when the config attends a finer stage, that stage's map
         (N x 112 x 14 x 14), from one pass; None in its place otherwise."""
         batch = self.preprocess(images)
-        network = lite0.BothStages(self.net) if self.attends_finer_stage else self.net
         if self.config.backend == "onnxruntime":
             if self._onnx is None:
                 outputs = ("features", "attended") if self.attends_finer_stage else ("features",)
-                self._onnx = OnnxEncoder(network, self.config.input_size, self.config.threads, outputs)
+                self._onnx = OnnxEncoder(self._stages, self.config.input_size, self.config.threads, outputs)
             stages = self._onnx(batch)
         else:
-            stages = network(batch)
+            stages = self._stages(batch)
         if not self.attends_finer_stage:
             return (stages[0] if isinstance(stages, tuple) else stages), None
         return stages[0], stages[1]

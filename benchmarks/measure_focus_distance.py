@@ -7,7 +7,8 @@
 2. The reading: the shipped `ease` checkpoint's perception on frames of a robot driven on the
    truth at a distance that swings between 1.3 and 4 m; the rank correlation between the error
    map's argmax row (and alpha's row centroid) and the true distance, the median distance per
-   argmax row, and what `distance_of` reads from each row.
+   argmax row, and what `distance_of` reads from each row; beside it a candidate cue, how many
+   rows the error blob around the peak spans (`blob_extent`).
 
     .venv/bin/python benchmarks/measure_focus_distance.py [--quick]
 
@@ -81,11 +82,26 @@ def attended_height(y: float, distance: float) -> float:
     return D435_HEIGHT_M + distance * (SIZE / 2 - y) / focal_px(SIZE)
 
 
+def blob_extent(cell_error: np.ndarray, cell: tuple[int, int], share: float = 0.3) -> int:
+    """How many rows the error blob around the peak spans: from the peak cell up and down, the
+    rows whose largest error within a column of the peak's is at least `share` of the peak's,
+    contiguous. A candidate distance cue: a person near the camera fills more rows."""
+    row, col = cell
+    band = cell_error[:, max(col - 1, 0):col + 2].max(axis=1)
+    threshold = share * cell_error[row, col]
+    top = bottom = row
+    while top > 0 and band[top - 1] >= threshold:
+        top -= 1
+    while bottom < len(band) - 1 and band[bottom + 1] >= threshold:
+        bottom += 1
+    return bottom - top + 1
+
+
 def reading(seeds: list[int], frames: int) -> dict[str, Any]:
     model = checkpoint.load(shipped("ease"), threads=1, backend="onnxruntime")
     steering = Steering(primitives=model.primitives.primitives())
     env = EaseTrackEnv("room", max_steps=frames)
-    rows, centroids, distances, heights = [], [], [], []
+    rows, centroids, distances, heights, extents = [], [], [], [], []
     grid = 7
     try:
         for seed in seeds:
@@ -102,6 +118,8 @@ def reading(seeds: list[int], frames: int) -> dict[str, Any]:
                                                    float(info["distance"])))
                     centroids.append(float((alpha.sum(1) * (np.arange(alpha.shape[0]) + 0.5)).sum()))
                     distances.append(float(info["distance"]))
+                    assert result.cell_error is not None
+                    extents.append(blob_extent(result.cell_error.numpy(), result.attention.cell))
                 # The PID believes the person nearer or farther than they are, so the robot
                 # keeps them at a distance that swings between 1.3 and 4 m.
                 wanted = 2.65 + 1.35 * math.sin(2 * math.pi * step / 400)
@@ -117,12 +135,16 @@ def reading(seeds: list[int], frames: int) -> dict[str, Any]:
         chosen = [d for r, d in zip(rows, distances, strict=True) if r == row]
         by_row[str(row)] = {"frames": len(chosen), "median_true_m": statistics.median(chosen),
                             "distance_of_m": distance_of((row + 0.5) * SIZE / grid, SIZE, SIZE)}
+    by_extent = {str(k): {"frames": extents.count(k), "median_true_m": statistics.median(
+        [d for e, d in zip(extents, distances, strict=True) if e == k])} for k in sorted(set(extents))}
     quartiles = [float(q) for q in np.percentile(heights, [25, 50, 75])]
     return {"frames": len(distances), "true_range_m": [min(distances), max(distances)], "grid": grid,
             "attended_height_m": {"p25": quartiles[0], "median": quartiles[1], "p75": quartiles[2],
                                   "assumed": ATTENDED_HEIGHT_M},
             "spearman_argmax_row": float(spearmanr(rows, distances).correlation),
             "spearman_alpha_row_centroid": float(spearmanr(centroids, distances).correlation),
+            "spearman_blob_extent": float(spearmanr(extents, distances).correlation),
+            "by_blob_extent": by_extent,
             "by_argmax_row": by_row}
 
 

@@ -33,6 +33,7 @@ import torch
 from common import finish
 from measure_focus import TWIN_PRETRAINED, drive_at_random, twin_pretrained_encoder
 
+from drivers.locobot.robots import D435_HFOV_DEG
 from ease_agent.control.target_filter import TargetFilter
 from ease_agent.perception.encoder import LITE0, STRIDE_16, EncoderConfig, FeatureEncoder
 from ease_agent.perception.error_map import attention
@@ -53,11 +54,11 @@ class Episode:
 Maps = Callable[[np.ndarray], dict[str, torch.Tensor]]
 
 
-def collect(maps: Maps, seeds: list[int], steps: int) -> list[Episode]:
+def collect(maps: Maps, seeds: list[int], steps: int, scenario: str = "room") -> list[Episode]:
     rng = random.Random(5)
     episodes = []
     for seed in seeds:
-        world = TwinWorld(WorldConfig(scenario="room", seed=seed, width=SIZE, height=SIZE,
+        world = TwinWorld(WorldConfig(scenario=scenario, seed=seed, width=SIZE, height=SIZE,
                                       target_bearing=(-0.6, 0.6)))
         features: dict[str, list[torch.Tensor]] = {}
         boxes, turns, yaw = [], [], world.robot.pose()[2]
@@ -101,8 +102,24 @@ class Signal:
         pass
 
 
+def turn_warp(features: torch.Tensor, turn: float) -> torch.Tensor:
+    """`features` (C x H x W) moved to where the camera sees them after the robot turned `turn`
+    rad (left positive): through the pinhole each column is resampled, bilinearly, from the
+    angle it held before the turn. (A candidate efference copy; measured: the resampling's blur
+    costs more error than the turn's shift of a quarter cell a frame, `frame_difference (the turn
+    taken out)`.)"""
+    _, height, width = features.shape
+    half_tan = math.tan(math.radians(D435_HFOV_DEG) / 2)
+    angle = torch.atan(((torch.arange(width) + 0.5) / width * 2 - 1) * half_tan)
+    source = torch.tan((angle - turn).clamp(-1.5, 1.5)) / half_tan
+    rows = (torch.arange(height) + 0.5) / height * 2 - 1
+    grid = torch.stack(torch.broadcast_tensors(source[None, :], rows[:, None]), dim=-1)[None]
+    return torch.nn.functional.grid_sample(features[None], grid, padding_mode="border",
+                                           align_corners=False)[0]
+
+
 class CellLstm(Signal):
-    """The shipped predictor (`EventPredictor`, its default design and learning rate)."""
+    """The per-cell LSTM predictor (`EventPredictor`)."""
 
     def __init__(self, channels: int, learning_rate: float = PredictorConfig.learning_rate,
                  residual: bool = False) -> None:
@@ -124,7 +141,12 @@ class CellLstm(Signal):
 
 
 class FrameDifference(Signal):
+    def __init__(self, ego_turn: bool = False) -> None:
+        self.ego_turn = ego_turn
+
     def error(self, previous: torch.Tensor, current: torch.Tensor, turn: float) -> torch.Tensor:
+        if self.ego_turn:
+            previous = turn_warp(previous, turn)
         return ((current - previous) ** 2).sum(dim=0)
 
 
@@ -163,7 +185,10 @@ class Smoothed(Signal):
 SIGNALS: dict[str, Callable[[int], Signal]] = {
     "cell_lstm (shipped, lr 1e-4)": CellLstm, "cell_lstm (lr 1e-3)": lambda c: CellLstm(c, 1e-3),
     "cell_lstm (residual, lr 1e-4)": lambda c: CellLstm(c, residual=True),
-    "frame_difference": lambda c: FrameDifference(), "ego_conv": EgoConv,
+    "cell_lstm (residual, lr 1e-4), smoothed": lambda c: Smoothed(CellLstm(c, residual=True)),
+    "frame_difference": lambda c: FrameDifference(),
+    "frame_difference (the turn taken out)": lambda c: FrameDifference(ego_turn=True),
+    "frame_difference, smoothed": lambda c: Smoothed(FrameDifference()), "ego_conv": EgoConv,
     "ego_conv_smoothed": lambda c: Smoothed(EgoConv(c))}
 
 
@@ -204,24 +229,35 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="one short episode, nothing written")
     parser.add_argument("--b0-weights",
                         help=f"the twin-pretrained B0 (ease pretrain; default {TWIN_PRETRAINED})")
+    parser.add_argument("--scenario", default="room",
+                        help="the twin's scenario (results/focus_signals-SCENARIO.json unless room)")
+    parser.add_argument("--signals", help="only the signals whose names contain this text")
+    parser.add_argument("--shipped-only", action="store_true",
+                        help="only the shipped map (Lite0's stride-16 stage), no twin-pretrained B0")
     args = parser.parse_args()
     torch.set_num_threads(1)
     seeds, steps = ([500], 120) if args.quick else ([500, 501, 502], 400)
     lite0 = FeatureEncoder(EncoderConfig(weights="imagenet", architecture=LITE0, attended=STRIDE_16))
-    b0 = FeatureEncoder(EncoderConfig(weights=twin_pretrained_encoder(args.b0_weights)))
+    b0 = None if args.shipped_only else FeatureEncoder(
+        EncoderConfig(weights=twin_pretrained_encoder(args.b0_weights)))
 
     def maps(image: np.ndarray) -> dict[str, torch.Tensor]:
         last, finer = lite0.encode_stages(image)
         assert finer is not None
-        return {"lite0_imagenet (last stage, 320 x 7 x 7)": last[0],
-                "lite0_imagenet (stride 16, 112 x 14 x 14)": finer[0],
-                "b0_twin_pretrained (supervised, 320 x 7 x 7)": b0.encode(image)[0]}
+        found = {"lite0_imagenet (stride 16, 112 x 14 x 14)": finer[0]}
+        if b0 is not None:
+            found["lite0_imagenet (last stage, 320 x 7 x 7)"] = last[0]
+            found["b0_twin_pretrained (supervised, 320 x 7 x 7)"] = b0.encode(image)[0]
+        return found
 
-    episodes = collect(maps, seeds, steps)
+    episodes = collect(maps, seeds, steps, args.scenario)
+    chosen = {signal: make for signal, make in SIGNALS.items()
+              if args.signals is None or args.signals in signal}
     record: dict[str, object] = {name: {signal: score(make, episodes, name, passes=2)
-                                        for signal, make in SIGNALS.items()} for name in episodes[0].features}
-    record["episodes"] = {"scenario": "room", "seeds": seeds, "steps": steps}
-    finish("focus_signals", record, quick=args.quick)
+                                        for signal, make in chosen.items()} for name in episodes[0].features}
+    record["episodes"] = {"scenario": args.scenario, "seeds": seeds, "steps": steps}
+    name = "focus_signals" if args.scenario == "room" else f"focus_signals-{args.scenario}"
+    finish(name, record, quick=args.quick)
 
 
 if __name__ == "__main__":

@@ -8,12 +8,14 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+import torch
 
 from ease_agent.checkpoint import AgentModel
 from ease_agent.control.dqn import QPolicy
 from ease_agent.control.primitives import INDEX, Primitive
 from ease_agent.control.steering import EXPECTED_DISTANCE_M, PidConfig, Steering, bearing_of, distance_of
 from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
+from ease_agent.perception.error_map import Attention, attention, without_bands
 from ease_agent.perception.pipeline import PerceptionResult
 
 
@@ -32,10 +34,21 @@ class ControllerConfig:
     #: The focus PID also keeps the distance, read from the focus point's row (`distance_of`:
     #: the nearer the person, the higher their chest in the image); off, it only turns.
     focus_distance: bool = True
+    #: What the focus steering measures u_t from: the error map as perception gives it ("raw"),
+    #: or with what spans whole rows taken out first ("bands", `error_map.without_bands`).
+    focus_measure: Literal["raw", "bands"] = "raw"
+    #: Average the (mean-normalised) error maps the focus is measured on over recent frames with
+    #: this weight on the past (0: this frame's only): a person's error stays near them from
+    #: frame to frame, a band from the base pitching lasts a frame or two.
+    focus_smoothing: float = 0.0
 
     def __post_init__(self) -> None:
         if self.steer not in ("policy", "focus"):
             raise ValueError(f"steer must be 'policy' or 'focus', got {self.steer!r}")
+        if self.focus_measure not in ("raw", "bands"):
+            raise ValueError(f"focus_measure must be 'raw' or 'bands', got {self.focus_measure!r}")
+        if not 0.0 <= self.focus_smoothing < 1.0:
+            raise ValueError(f"focus_smoothing is a weight in [0, 1), got {self.focus_smoothing}")
 
 
 @dataclass(frozen=True)
@@ -58,6 +71,7 @@ class EaseController:
         self.target: TargetFilter | None = None
         self.steering = Steering(self.config.focus_pid, self.primitives)
         self._held, self._frames = INDEX["stop"], 0
+        self._smoothed: torch.Tensor | None = None
 
     def reset(self) -> None:
         """A new episode: forget the sequence, keep what was learnt."""
@@ -65,6 +79,7 @@ class EaseController:
         self.policy.reset()
         self._held, self._frames = INDEX["stop"], 0
         self.steering.reset()
+        self._smoothed = None
         if self.target is not None:
             self.target.reset()
 
@@ -73,7 +88,7 @@ class EaseController:
         height, width = image.shape[:2]
         if self.target is None:
             self.target = TargetFilter(width, height, self.config.target_filter)
-        focus = result.attention
+        focus = self._focus_of(result, width, height)
         self.target.update(focus.point if focus else None, focus.alpha if focus else None)
         if self.config.steer == "focus":
             self._held = self._towards_focus(width, height, bumper)
@@ -85,6 +100,20 @@ class EaseController:
         if searching:
             action = INDEX["turn_left"] if self.target.point[0] < width / 2 else INDEX["turn_right"]
         return Decision(action, self.primitives[action], result, searching)
+
+    def _focus_of(self, result: PerceptionResult, width: int, height: int) -> Attention | None:
+        """The focus measurement the Kalman filter takes: perception's own attention, or one
+        from the error map cleaned as `focus_measure` and `focus_smoothing` say."""
+        c = self.config
+        if result.cell_error is None or (c.focus_measure == "raw" and c.focus_smoothing == 0.0):
+            return result.attention
+        error = without_bands(result.cell_error) if c.focus_measure == "bands" else result.cell_error
+        error = error / (error.mean() + 1e-12)
+        if c.focus_smoothing > 0.0:
+            if self._smoothed is not None:
+                error = c.focus_smoothing * self._smoothed + (1 - c.focus_smoothing) * error
+            self._smoothed = error
+        return attention(error, width, height, self.perception.config.tau)
 
     def _towards_focus(self, width: int, height: int, bumper: bool) -> int:
         """The focus PID's primitive: stand until the filter has a first focus, then turn towards

@@ -31,3 +31,13 @@ def attention(cell_error: torch.Tensor, width: int, height: int, tau: float = DE
     index = int(torch.argmax(alpha))
     row, col = divmod(index, cols)
     return Attention(alpha, (row, col), ((col + 0.5) * width / cols, (row + 0.5) * height / rows))
+
+
+def without_bands(cell_error: torch.Tensor) -> torch.Tensor:
+    """The error map less each row's median, floored at zero: what stands out within its own row.
+    A change that spans the whole width raises a row everywhere and is taken out: the base
+    pitches when it starts or stops (the camera tips, every horizontal edge of a wall or a desk
+    moves a row) and advancing moves them too; a person, a few cells wide, stays. Measured in
+    the twin's office, where the focus left a person for such bands: `docs/control.md`, "The
+    focus measurement"."""
+    return (cell_error - cell_error.median(dim=1, keepdim=True).values).clamp(min=0.0)

@@ -50,6 +50,19 @@ def test_focus_steering_turns_after_a_person_walking_across_the_view(model, head
     assert steered.score.reward > still.score.reward
 
 
+@pytest.mark.timeout(300)
+def test_the_cleaned_and_smoothed_focus_still_turns_after_a_walking_person(model) -> None:  # type: ignore[no-untyped-def]
+    """The band-free, time-averaged focus measurement (`focus_measure="bands"`,
+    `focus_smoothing`) still follows a person across the view: what it takes out is what spans
+    a row, and the average lags the person by a few frames only."""
+    config = ControllerConfig(steer="focus", focus_measure="bands", focus_smoothing=0.7)
+    steered = walk_across(ControllerPolicy("ease_focus_pid", EaseController(model, config)), math.pi / 2)
+    still = walk_across(StopPolicy(), math.pi / 2)
+    yaw = steered.robot[-1][2] - steered.robot[0][2]
+    assert math.atan2(math.sin(yaw), math.cos(yaw)) > math.radians(15)
+    assert steered.in_view_share > still.in_view_share + 0.2, (steered.in_view_share, still.in_view_share)
+
+
 def test_focus_steering_stands_until_it_has_a_focus_and_backs_off_a_pressed_bumper(model) -> None:  # type: ignore[no-untyped-def]
     controller = EaseController(model, ControllerConfig(steer="focus"))
     controller.reset()  # a new stream: the module's model (its perception) served the tests before

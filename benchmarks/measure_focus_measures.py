@@ -8,17 +8,25 @@ office the raw peak left the person for such bands in the first second (docs/con
 focus measurement").
 
 60-s sessions on tuning seeds 1000-1009 (outside the headline table's 0-19); the twin's truth
-scores, nothing reads it while the sessions run.
+scores, nothing reads it while the sessions run. `--headline` runs the chosen variants on the
+headline table's seeds 0-19 in every scenario instead, sessions in parallel (spawned workers),
+with each cell's 95 % t interval and the table's own `ease_focus_pid` row (the `raw` variant,
+read from `docs/results/episodes/`) beside it.
 
     .venv/bin/python benchmarks/measure_focus_measures.py --scenario office [--quick]
+    .venv/bin/python benchmarks/measure_focus_measures.py --headline --variants bands_smooth --workers 2
 
-Writes benchmarks/results/focus_measures-SCENARIO.json.
+Writes benchmarks/results/focus_measures-SCENARIO.json (or focus_measures-headline.json).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import torch
 from common import finish
@@ -27,14 +35,56 @@ from measure_lite0_focus_steering import summary
 from ease_agent import checkpoint
 from ease_agent.control.controller import ControllerConfig, EaseController
 from ease_agent.evaluation.episodes import ControllerPolicy, run_episodes
+from ease_agent.evaluation.intervals import t_interval
 from ease_agent.evaluation.policies import checkpoint_of
 from ease_agent.evaluation.tracking import SESSION_STEPS
 
 TUNING_SEEDS = tuple(range(1000, 1010))
+HEADLINE_SEEDS = tuple(range(20))
+SCENARIOS = ("room", "city", "urban", "office", "hard")
+STORE = Path(__file__).parents[1] / "docs" / "results" / "episodes"
 
 VARIANTS: dict[str, dict[str, object]] = {
     "raw": {}, "bands": {"focus_measure": "bands"}, "smooth": {"focus_smoothing": 0.7},
     "bands_smooth": {"focus_measure": "bands", "focus_smoothing": 0.7}}
+
+
+def session(variant: str, scenario: str, seed: int) -> dict[str, object]:
+    """One 60-s session of `variant` (in a spawned worker: its own twin, torch and model)."""
+    torch.set_num_threads(1)
+    model = checkpoint.load(checkpoint_of("ease_focus_pid"), threads=1, backend="onnxruntime")
+    config = ControllerConfig(steer="focus", **VARIANTS[variant])  # type: ignore[arg-type]
+    policy = ControllerPolicy(f"ease_focus_pid ({variant})", EaseController(model, config))
+    trace = run_episodes(policy, scenario, [seed], max_steps=SESSION_STEPS)[0]
+    return {"variant": variant, "scenario": scenario, "seed": seed, "AR": trace.score.reward,
+            "kept": not trace.score.lost, "in_view": trace.in_view_share}
+
+
+def cell(sessions: list[dict[str, object]]) -> dict[str, object]:
+    ar = t_interval([float(s["AR"]) for s in sessions])  # type: ignore[arg-type]
+    return {"AR": ar.as_dict(1), "kept": f"{sum(bool(s['kept']) for s in sessions)}/{len(sessions)}",
+            "AR_each": [round(float(s["AR"]), 1) for s in sessions]}  # type: ignore[arg-type]
+
+
+def stored_raw(scenario: str) -> list[dict[str, object]]:
+    """The headline table's own `ease_focus_pid` sessions (the `raw` variant) of this scenario."""
+    records = {}
+    for line in (STORE / f"ease_focus_pid--{scenario}.jsonl").read_text().splitlines():
+        record = json.loads(line)
+        records[record["seed"]] = {"AR": record["session"]["AR"], "kept": record["session"]["kept"]}
+    return [records[seed] for seed in HEADLINE_SEEDS]
+
+
+def headline(variants: list[str], workers: int) -> dict[str, object]:
+    jobs = [(v, scenario, seed) for v in variants for scenario in SCENARIOS for seed in HEADLINE_SEEDS]
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        done = list(pool.map(session, *zip(*jobs, strict=True)))
+    record: dict[str, object] = {"seeds": list(HEADLINE_SEEDS), "frames": SESSION_STEPS}
+    for scenario in SCENARIOS:
+        record[scenario] = {"raw (the table's ease_focus_pid)": cell(stored_raw(scenario)),
+                            **{v: cell([d for d in done if d["variant"] == v and d["scenario"] == scenario])
+                               for v in variants}}
+    return record
 
 
 def main() -> None:
@@ -42,7 +92,12 @@ def main() -> None:
     parser.add_argument("--scenario", default="office")
     parser.add_argument("--variants", default=",".join(VARIANTS), help=f"from {', '.join(VARIANTS)}")
     parser.add_argument("--quick", action="store_true", help="one short session, nothing written")
+    parser.add_argument("--headline", action="store_true", help="the headline table's seeds and scenarios")
+    parser.add_argument("--workers", type=int, default=2, help="parallel sessions (--headline)")
     args = parser.parse_args()
+    if args.headline:
+        finish("focus_measures-headline", headline(args.variants.split(","), args.workers), quick=False)
+        return
     torch.set_num_threads(1)
     frames, seeds = (300, TUNING_SEEDS[:1]) if args.quick else (SESSION_STEPS, TUNING_SEEDS)
     model = checkpoint.load(checkpoint_of("ease_focus_pid"), threads=1, backend="onnxruntime")

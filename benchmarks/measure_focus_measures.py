@@ -22,7 +22,7 @@ Writes benchmarks/results/focus_measures-SCENARIO.json (or focus_measures-headli
 from __future__ import annotations
 
 import argparse
-import json
+import functools
 import multiprocessing
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -33,10 +33,12 @@ from common import finish
 from measure_lite0_focus_steering import summary
 
 from ease_agent import checkpoint
+from ease_agent.checkpoint import AgentModel
 from ease_agent.control.controller import ControllerConfig, EaseController
 from ease_agent.evaluation.episodes import ControllerPolicy, run_episodes
 from ease_agent.evaluation.intervals import t_interval
-from ease_agent.evaluation.policies import checkpoint_of
+from ease_agent.evaluation.policies import checkpoint_of, model_identity
+from ease_agent.evaluation.store import EpisodeStore
 from ease_agent.evaluation.tracking import SESSION_STEPS
 
 TUNING_SEEDS = tuple(range(1000, 1010))
@@ -49,13 +51,22 @@ VARIANTS: dict[str, dict[str, object]] = {
     "bands_smooth": {"focus_measure": "bands", "focus_smoothing": 0.7}}
 
 
+@functools.lru_cache(maxsize=1)
+def shipped_model() -> AgentModel:
+    """The shipped checkpoint, loaded once per process: it does not learn at test time
+    (`checkpoint.load`'s default), so one model serves every session in turn."""
+    return checkpoint.load(checkpoint_of("ease_focus_pid"), threads=1, backend="onnxruntime")
+
+
+def focus_policy(variant: str) -> ControllerPolicy:
+    config = ControllerConfig(steer="focus", **VARIANTS[variant])  # type: ignore[arg-type]
+    return ControllerPolicy(f"ease_focus_pid ({variant})", EaseController(shipped_model(), config))
+
+
 def session(variant: str, scenario: str, seed: int) -> dict[str, object]:
     """One 60-s session of `variant` (in a spawned worker: its own twin, torch and model)."""
     torch.set_num_threads(1)
-    model = checkpoint.load(checkpoint_of("ease_focus_pid"), threads=1, backend="onnxruntime")
-    config = ControllerConfig(steer="focus", **VARIANTS[variant])  # type: ignore[arg-type]
-    policy = ControllerPolicy(f"ease_focus_pid ({variant})", EaseController(model, config))
-    trace = run_episodes(policy, scenario, [seed], max_steps=SESSION_STEPS)[0]
+    trace = run_episodes(focus_policy(variant), scenario, [seed], max_steps=SESSION_STEPS)[0]
     return {"variant": variant, "scenario": scenario, "seed": seed, "AR": trace.score.reward,
             "kept": not trace.score.lost, "in_view": trace.in_view_share}
 
@@ -67,12 +78,13 @@ def cell(sessions: list[dict[str, object]]) -> dict[str, object]:
 
 
 def stored_raw(scenario: str) -> list[dict[str, object]]:
-    """The headline table's own `ease_focus_pid` sessions (the `raw` variant) of this scenario."""
-    records = {}
-    for line in (STORE / f"ease_focus_pid--{scenario}.jsonl").read_text().splitlines():
-        record = json.loads(line)
-        records[record["seed"]] = {"AR": record["session"]["AR"], "kept": record["session"]["kept"]}
-    return [records[seed] for seed in HEADLINE_SEEDS]
+    """The headline table's own `ease_focus_pid` sessions (the `raw` variant) of this scenario,
+    each run with the shipped checkpoint (the store's own check)."""
+    store, model = EpisodeStore(STORE), model_identity(checkpoint_of("ease_focus_pid"))
+    keys = [("ease_focus_pid", scenario, seed, SESSION_STEPS) for seed in HEADLINE_SEEDS]
+    if missing := [key for key in keys if not store.holds(key, model)]:
+        raise SystemExit(f"{STORE} lacks {len(missing)} of the table's sessions with the shipped checkpoint")
+    return [store.get(key)["session"] for key in keys]
 
 
 def headline(variants: list[str], workers: int) -> dict[str, object]:
@@ -100,13 +112,10 @@ def main() -> None:
         return
     torch.set_num_threads(1)
     frames, seeds = (300, TUNING_SEEDS[:1]) if args.quick else (SESSION_STEPS, TUNING_SEEDS)
-    model = checkpoint.load(checkpoint_of("ease_focus_pid"), threads=1, backend="onnxruntime")
     record: dict[str, object] = {"scenario": args.scenario, "seeds": list(seeds), "frames": frames}
     for name in args.variants.split(","):
         started = time.monotonic()
-        config = ControllerConfig(steer="focus", **VARIANTS[name])  # type: ignore[arg-type]
-        policy = ControllerPolicy(f"ease_focus_pid ({name})", EaseController(model, config))
-        traces = run_episodes(policy, args.scenario, seeds, max_steps=frames)
+        traces = run_episodes(focus_policy(name), args.scenario, seeds, max_steps=frames)
         record[name] = {**summary(traces), "seconds": round(time.monotonic() - started)}
         print(name, record[name], flush=True)
     finish(f"focus_measures-{args.scenario}", record, quick=args.quick)

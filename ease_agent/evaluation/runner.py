@@ -13,7 +13,6 @@ import contextlib
 import dataclasses
 import multiprocessing
 import os
-import signal
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -24,6 +23,7 @@ from ease_agent.evaluation.episodes import EpisodeTrace, run_episodes
 from ease_agent.evaluation.policies import POLICIES, checkpoint_of, make_policy, model_identity
 from ease_agent.evaluation.store import Key
 from ease_agent.evaluation.tracking import MAX_STEPS, SESSION_STEPS, Horizon
+from ease_agent.spawning import ctrl_c_deaf_spawn
 from sim_twin.scenarios import SCENARIOS, Scenario
 
 #: A worker is one core: numpy's OpenBLAS (which reads this when numpy loads, so it is set before
@@ -121,9 +121,9 @@ def run_all(config: EvalConfig, done: Callable[[EpisodeTrace], None],
         for job in todo:
             done(run_job(job))
         return
-    context = multiprocessing.get_context("spawn")
-    with concurrent.futures.ProcessPoolExecutor(config.workers, mp_context=context,
-                                                initializer=_leave_interrupts_to_the_parent) as pool:
+    # The workers leave Ctrl-C (sent to the whole process group) to this process, which ends them
+    # itself (_abandon); each raising its own KeyboardInterrupt printed tracebacks over the sentence.
+    with concurrent.futures.ProcessPoolExecutor(config.workers, mp_context=ctrl_c_deaf_spawn()) as pool:
         with _environment(WORKER_ENVIRONMENT):  # the workers start on these submits
             futures = [pool.submit(run_job, job) for job in todo]
         try:
@@ -132,13 +132,6 @@ def run_all(config: EvalConfig, done: Callable[[EpisodeTrace], None],
         except BaseException:
             _abandon(pool)
             raise
-
-
-def _leave_interrupts_to_the_parent() -> None:
-    """A worker ignores Ctrl-C (the terminal sends it to the whole process group): the parent
-    decides, and ends the workers itself (_abandon). Otherwise each worker raised its own
-    KeyboardInterrupt, printing tracebacks at exit or dying idle between two episodes."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _abandon(pool: concurrent.futures.ProcessPoolExecutor) -> None:

@@ -10,6 +10,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import cv2
@@ -204,4 +205,26 @@ def test_ctrl_c_stops_a_long_evaluation_at_once_and_keeps_the_finished_episodes(
     assert "interrupted;" in stderr and "--resume" in stderr and "Traceback" not in stderr, stderr
     kept = int(re.search(r"(\d+) of 12 episodes kept", stderr).group(1))
     assert 1 <= kept < 12 and stored.read_text().count("\n") == kept
+    assert wait_for(lambda: not any(alive(pid) for pid in workers), 10)
+
+
+@pytest.mark.timeout(120)
+def test_ctrl_c_while_the_workers_still_start_ends_with_the_sentence_alone(tmp_path: Path) -> None:
+    """Ctrl-C in the seconds the spawned workers import torch and the project, before any code of
+    theirs runs: the same sentence and no worker's traceback over it (CI once saw one). The signal
+    reaches the workers first here, as it can when the parent is slow to end them."""
+    out = tmp_path / "eval"
+    evaluation = subprocess.Popen([EASE, "eval", "--no-progress", "--policies", "stop", "--episodes", "4",
+                                   "--frames", "300", "--workers", "2", "--out", str(out)],
+                                  stderr=subprocess.PIPE, text=True, start_new_session=True)
+    assert wait_for(lambda: len(children_of(evaluation.pid)) >= 2, 60, poll=0.005)
+    time.sleep(0.5)  # past the new Pythons' own start (a SIGINT there kills silently), into the imports
+    workers = children_of(evaluation.pid)
+    for worker in workers:
+        os.kill(worker, signal.SIGINT)
+    time.sleep(1.0)
+    os.killpg(evaluation.pid, signal.SIGINT)
+    _, stderr = evaluation.communicate(timeout=30)
+    assert evaluation.returncode == 130, stderr
+    assert "interrupted; 0 of 4 episodes kept" in stderr and "Traceback" not in stderr, stderr
     assert wait_for(lambda: not any(alive(pid) for pid in workers), 10)

@@ -20,6 +20,7 @@ from ease_agent.control.q_network import LstmQNetwork
 from ease_agent.perception.encoder import LITE0, STRIDE_16, EncoderConfig, EncoderWeightsError, FeatureEncoder
 from ease_agent.perception.lite0 import (
     MEAN,
+    PACKAGE_WEIGHTS_SHA256,
     STD,
     Lite0Weights,
     Lite0WeightsError,
@@ -103,6 +104,32 @@ def test_a_file_of_another_layout_is_refused_with_what_did_not_fit(tmp_path: Pat
         FeatureEncoder(EncoderConfig(weights=str(tmp_path / "none.pt"), architecture=LITE0))
     with pytest.raises(ValueError, match="unknown encoder architecture 'resnet'"):
         EncoderConfig(architecture="resnet")
+
+
+class _RunsCode:
+    """A pickle that touches a file when it is read: what a tampered weights file could do."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):  # type: ignore[no-untyped-def]
+        return (Path.touch, (self.marker,))
+
+
+def test_a_legacy_format_file_is_read_in_full_only_when_it_is_the_packages(tmp_path: Path) -> None:
+    """The package's file is in torch's legacy format (torch 2.16 reads it only without
+    weights_only): it loads, and its digest is the pinned one. Another legacy file whose pickle
+    would run code is refused, and nothing of it runs (on any torch: older ones refuse it in
+    weights_only, newer ones refuse the format)."""
+    package = Lite0Weights().resolve()
+    assert lite0_digest() == PACKAGE_WEIGHTS_SHA256
+    assert isinstance(load_lite0(Lite0Weights(package)), torch.nn.Module)
+    marker = tmp_path / "ran"
+    tampered = tmp_path / "tampered.pth"
+    torch.save({"stem.weight": _RunsCode(marker)}, tampered, _use_new_zipfile_serialization=False)
+    with pytest.raises(Lite0WeightsError, match="is not a readable state dict"):
+        load_lite0(Lite0Weights(tampered))
+    assert not marker.exists()
 
 
 def test_the_stride_16_stage_comes_from_the_same_pass_and_finds_a_walking_person_more_often() -> None:

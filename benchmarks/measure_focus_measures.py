@@ -1,22 +1,26 @@
 """What the focus steering measures u_t from, closed loop: the shipped `ease_focus_pid` (the
 shipped checkpoint through ONNX Runtime, not learning at test time) with its focus measured on
-the error map as perception gives it (`raw`, the default), with whole-row changes taken out
-(`bands`: `ControllerConfig.focus_measure`), averaged over frames (`smooth`:
-`focus_smoothing` 0.7), and both. When the base starts or stops it pitches, and every
-horizontal edge of a wall or a desk moves a row across the image's whole width; in the twin's
-office the raw peak left the person for such bands in the first second (docs/control.md, "The
-focus measurement").
+the error map as perception gives it (`raw`, the default before this measurement), with
+whole-row changes taken out (`bands`: `ControllerConfig.focus_measure`), averaged over frames
+(`smooth`: `focus_smoothing` 0.7), and both (`bands_smooth`, the default since). When the base
+starts or stops it pitches, and every horizontal edge of a wall or a desk moves a row across the
+image's whole width; in the twin's office the raw peak left the person for such bands in the
+first second (docs/control.md, "The focus measurement"). The `TRACKS` variants keep the
+default measurement and change how the Kalman track on the focus starts (only on a focus that
+persists, `confirm`) and whether a focus its gate keeps refusing takes it over (`takeover`).
 
 60-s sessions on tuning seeds 1000-1009 (outside the headline table's 0-19); the twin's truth
 scores, nothing reads it while the sessions run. `--headline` runs the chosen variants on the
 headline table's seeds 0-19 in every scenario instead, sessions in parallel (spawned workers),
-with each cell's 95 % t interval and the table's own `ease_focus_pid` row (the `raw` variant,
-read from `docs/results/episodes/`) beside it.
+with each cell's 95 % t interval and the table's own `ease_focus_pid` row (the default's
+variant, read from `docs/results/episodes/`) beside it.
 
     .venv/bin/python benchmarks/measure_focus_measures.py --scenario office [--quick]
-    .venv/bin/python benchmarks/measure_focus_measures.py --headline --variants bands_smooth --workers 2
+    .venv/bin/python benchmarks/measure_focus_measures.py --scenario office --variants confirm,takeover
+    .venv/bin/python benchmarks/measure_focus_measures.py --headline --variants raw --workers 2
 
-Writes benchmarks/results/focus_measures-SCENARIO.json (or focus_measures-headline.json).
+Writes benchmarks/results/focus_measures-SCENARIO.json (focus_tracks-SCENARIO.json for the `TRACKS`
+variants alone; focus_measures-headline.json with --headline).
 """
 
 from __future__ import annotations
@@ -35,9 +39,10 @@ from measure_lite0_focus_steering import summary
 from ease_agent import checkpoint
 from ease_agent.checkpoint import AgentModel
 from ease_agent.control.controller import ControllerConfig, EaseController
+from ease_agent.control.target_filter import TargetFilterConfig
 from ease_agent.evaluation.episodes import ControllerPolicy, run_episodes
 from ease_agent.evaluation.intervals import t_interval
-from ease_agent.evaluation.policies import checkpoint_of, model_identity
+from ease_agent.evaluation.policies import checkpoint_of, focus_controller, policy_model
 from ease_agent.evaluation.store import EpisodeStore
 from ease_agent.evaluation.tracking import SESSION_STEPS
 
@@ -46,9 +51,18 @@ HEADLINE_SEEDS = tuple(range(20))
 SCENARIOS = ("room", "city", "urban", "office", "hard")
 STORE = Path(__file__).parents[1] / "docs" / "results" / "episodes"
 
-VARIANTS: dict[str, dict[str, object]] = {
-    "raw": {}, "bands": {"focus_measure": "bands"}, "smooth": {"focus_smoothing": 0.7},
+MEASURES: dict[str, dict[str, object]] = {
+    "raw": {"focus_measure": "raw", "focus_smoothing": 0.0},
+    "bands": {"focus_measure": "bands", "focus_smoothing": 0.0},
+    "smooth": {"focus_measure": "raw", "focus_smoothing": 0.7},
     "bands_smooth": {"focus_measure": "bands", "focus_smoothing": 0.7}}
+#: How the Kalman track on the focus starts and changes hands (`TargetFilterConfig`), on the
+#: default measurement: only on a focus that persists, refused focus taking over, both.
+TRACKS: dict[str, dict[str, object]] = {
+    "confirm": {"target_filter": TargetFilterConfig(confirm_after=5)},
+    "takeover": {"target_filter": TargetFilterConfig(takeover_after=10)},
+    "confirm_takeover": {"target_filter": TargetFilterConfig(confirm_after=5, takeover_after=10)}}
+VARIANTS = MEASURES | TRACKS
 
 
 @functools.lru_cache(maxsize=1)
@@ -77,13 +91,21 @@ def cell(sessions: list[dict[str, object]]) -> dict[str, object]:
             "AR_each": [round(float(s["AR"]), 1) for s in sessions]}  # type: ignore[arg-type]
 
 
-def stored_raw(scenario: str) -> list[dict[str, object]]:
-    """The headline table's own `ease_focus_pid` sessions (the `raw` variant) of this scenario,
-    each run with the shipped checkpoint (the store's own check)."""
-    store, model = EpisodeStore(STORE), model_identity(checkpoint_of("ease_focus_pid"))
+def default_variant() -> str:
+    """The variant `ease_focus_pid` runs by default (the table's row)."""
+    default = focus_controller()
+    return next(name for name, options in VARIANTS.items()
+                if all(getattr(default, key) == value for key, value in options.items()))
+
+
+def stored_row(scenario: str) -> list[dict[str, object]]:
+    """The headline table's own `ease_focus_pid` sessions of this scenario (the default
+    variant), each run with the shipped checkpoint and that measurement (the store's own check)."""
+    store, model = EpisodeStore(STORE), policy_model("ease_focus_pid")
     keys = [("ease_focus_pid", scenario, seed, SESSION_STEPS) for seed in HEADLINE_SEEDS]
     if missing := [key for key in keys if not store.holds(key, model)]:
-        raise SystemExit(f"{STORE} lacks {len(missing)} of the table's sessions with the shipped checkpoint")
+        raise SystemExit(f"{STORE} lacks {len(missing)} of the table's sessions with the shipped checkpoint "
+                         "and the default focus measurement")
     return [store.get(key)["session"] for key in keys]
 
 
@@ -93,7 +115,7 @@ def headline(variants: list[str], workers: int) -> dict[str, object]:
         done = list(pool.map(session, *zip(*jobs, strict=True)))
     record: dict[str, object] = {"seeds": list(HEADLINE_SEEDS), "frames": SESSION_STEPS}
     for scenario in SCENARIOS:
-        record[scenario] = {"raw (the table's ease_focus_pid)": cell(stored_raw(scenario)),
+        record[scenario] = {f"{default_variant()} (the table's ease_focus_pid)": cell(stored_row(scenario)),
                             **{v: cell([d for d in done if d["variant"] == v and d["scenario"] == scenario])
                                for v in variants}}
     return record
@@ -102,7 +124,7 @@ def headline(variants: list[str], workers: int) -> dict[str, object]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="office")
-    parser.add_argument("--variants", default=",".join(VARIANTS), help=f"from {', '.join(VARIANTS)}")
+    parser.add_argument("--variants", default=",".join(MEASURES), help=f"from {', '.join(VARIANTS)}")
     parser.add_argument("--quick", action="store_true", help="one short session, nothing written")
     parser.add_argument("--headline", action="store_true", help="the headline table's seeds and scenarios")
     parser.add_argument("--workers", type=int, default=2, help="parallel sessions (--headline)")
@@ -118,7 +140,8 @@ def main() -> None:
         traces = run_episodes(focus_policy(name), args.scenario, seeds, max_steps=frames)
         record[name] = {**summary(traces), "seconds": round(time.monotonic() - started)}
         print(name, record[name], flush=True)
-    finish(f"focus_measures-{args.scenario}", record, quick=args.quick)
+    family = "focus_tracks" if set(args.variants.split(",")) <= set(TRACKS) else "focus_measures"
+    finish(f"{family}-{args.scenario}", record, quick=args.quick)
 
 
 if __name__ == "__main__":

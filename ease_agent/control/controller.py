@@ -35,12 +35,14 @@ class ControllerConfig:
     #: the nearer the person, the higher their chest in the image); off, it only turns.
     focus_distance: bool = True
     #: What the focus steering measures u_t from: the error map as perception gives it ("raw"),
-    #: or with what spans whole rows taken out first ("bands", `error_map.without_bands`).
-    focus_measure: Literal["raw", "bands"] = "raw"
+    #: or with what spans whole rows taken out first ("bands", `error_map.without_bands`: the
+    #: base pitches when it starts or stops, and every horizontal edge then errs across the view).
+    focus_measure: Literal["raw", "bands"] = "bands"
     #: Average the (mean-normalised) error maps the focus is measured on over recent frames with
     #: this weight on the past (0: this frame's only): a person's error stays near them from
-    #: frame to frame, a band from the base pitching lasts a frame or two.
-    focus_smoothing: float = 0.0
+    #: frame to frame, a band from the base pitching lasts a frame or two. Both defaults are
+    #: measured on the headline's 100 sessions: +109 AR over raw, paired (docs/control.md).
+    focus_smoothing: float = 0.7
 
     def __post_init__(self) -> None:
         if self.steer not in ("policy", "focus"):
@@ -49,6 +51,12 @@ class ControllerConfig:
             raise ValueError(f"focus_measure must be 'raw' or 'bands', got {self.focus_measure!r}")
         if not 0.0 <= self.focus_smoothing < 1.0:
             raise ValueError(f"focus_smoothing is a weight in [0, 1), got {self.focus_smoothing}")
+
+    @property
+    def focus_measurement(self) -> str:
+        """How the focus steering measures u_t, in a few characters ("bands/0.7"): what an
+        evaluation's record adds to the checkpoint's identity (`policies.policy_model`)."""
+        return f"{self.focus_measure}/{self.focus_smoothing:g}"
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,18 @@ the least predictable spot is now some patch of background); then the filter pre
 target went from its last velocity: the paper's "implicit memory", made explicit.
 The runtime uses that prediction to keep searching in the direction the target was last seen
 (`ControllerConfig.search_when_lost`, switchable, off by default: docs/control.md says why).
+
+Which spot the filter follows is decided by its first measurement and then by its gate: started
+on a spurious first focus (the first frames' errors, the base pitching), it refuses the person
+from then on. Two options change that (both off by default): a track starts only on a focus
+that persists (`confirm_after` measurements close together), and a focus the gate keeps
+refusing in one place takes the track over (`takeover_after`) when it has been measured at
+least `takeover_ratio` times as often as the track since it appeared: of two spots the focus
+alternates between, the one it is on clearly more often is followed, and two about equal ones
+do not trade the track back and forth. Both
+options count such measurements in one candidate: each measurement the track does not take
+joins the candidate when it lies within `candidate_radius_px` of it, and starts a new one
+otherwise.
 """
 
 from __future__ import annotations
@@ -31,6 +43,30 @@ class TargetFilterConfig:
     gate: float = 13.8
     #: Frames without an accepted measurement after which the target counts as lost.
     lost_after: int = 6
+    #: Measurements close together (within `candidate_radius_px`) that start a track (1: the first).
+    confirm_after: int = 1
+    #: Gate-refused measurements close together after which they take the track over (0: never).
+    takeover_after: int = 0
+    takeover_ratio: float = 2.0
+    candidate_radius_px: float = 36.0
+    #: A candidate without a measurement for this many frames is forgotten.
+    candidate_patience: int = 4
+
+    def __post_init__(self) -> None:
+        if self.confirm_after < 1:
+            raise ValueError(f"confirm_after counts measurements, at least 1, got {self.confirm_after}")
+        if self.takeover_after < 0:
+            raise ValueError(f"takeover_after counts measurements (0: never), got {self.takeover_after}")
+
+
+@dataclass
+class _Candidate:
+    """Measurements the track did not take, close together: where they are and how many."""
+
+    point: np.ndarray
+    hits: int = 1
+    idle: int = 0
+    track_hits: int = 0  # measurements the track took since this candidate appeared
 
 
 class TargetFilter:
@@ -39,7 +75,8 @@ class TargetFilter:
         self.config = config or TargetFilterConfig()
         self.kf = self._new_filter()
         self.started = False
-        self.missed = self.rejected = 0
+        self.missed = self.rejected = self.takeovers = 0
+        self._candidate: _Candidate | None = None
 
     def _new_filter(self) -> KalmanFilter:
         c = self.config
@@ -60,17 +97,24 @@ class TargetFilter:
     def update(self, point: tuple[float, float] | None, alpha: torch.Tensor | None) -> tuple[float, float]:
         """One frame: the raw u_t and alpha (None when perception has none yet). Returns the
         filtered focus point, clamped to a little beyond the image."""
+        c = self.config
         focused = point is not None and alpha is not None and self.is_focused(alpha)
+        untaken = None  # a focused measurement the track does not take
         if self.started:
             self.kf.predict()
-            if focused and self._distance(point) > self.config.gate:  # type: ignore[arg-type]
-                focused = False
+            if focused and self._distance(point) > c.gate:  # type: ignore[arg-type]
+                focused, untaken = False, point
                 self.rejected += 1
+        elif focused:
+            focused, untaken = False, point
+        start = self._candidate_grown(untaken, taken=focused)
+        if start is not None:
+            self.takeovers += self.started
+            self.kf = self._new_filter()
+            self.kf.x[:2, 0] = start
+            self.started, focused, point = True, True, (float(start[0]), float(start[1]))
         if focused:
             assert point is not None
-            if not self.started:
-                self.kf.x[:2, 0] = point
-                self.started = True
             self.kf.update(np.array(point, dtype=float))
             self.missed = 0
         else:
@@ -82,6 +126,35 @@ class TargetFilter:
         self.kf.x[0, 0] = float(np.clip(self.kf.x[0, 0], -margin_x, self.width + margin_x))
         self.kf.x[1, 0] = float(np.clip(self.kf.x[1, 0], -margin_y, self.height + margin_y))
         return self.point
+
+    def _candidate_grown(self, untaken: tuple[float, float] | None, taken: bool) -> np.ndarray | None:
+        """Count a measurement the track did not take into the candidate (`taken`: the track took
+        this frame's); where the candidate is when it has grown enough to start the track (or
+        take it over), else None."""
+        c = self.config
+        needed = c.takeover_after if self.started else c.confirm_after
+        if needed == 0:
+            return None
+        candidate = self._candidate
+        if untaken is None:
+            if candidate is not None:
+                candidate.idle += 1
+                candidate.track_hits += taken
+                if candidate.idle > c.candidate_patience:
+                    self._candidate = None
+            return None
+        here = np.array(untaken, dtype=float)
+        if candidate is not None and np.linalg.norm(here - candidate.point) <= c.candidate_radius_px:
+            # Follow a moving person: the candidate's place leans towards the newest measurement.
+            candidate.point = 0.5 * (candidate.point + here)
+            candidate.hits, candidate.idle = candidate.hits + 1, 0
+        else:
+            candidate = self._candidate = _Candidate(here)
+        outvoted = self.started and candidate.hits < c.takeover_ratio * candidate.track_hits
+        if candidate.hits < needed or outvoted:
+            return None
+        self._candidate = None
+        return candidate.point
 
     def _distance(self, point: tuple[float, float]) -> float:
         """Squared Mahalanobis distance of a measurement from the predicted position."""
@@ -103,3 +176,4 @@ class TargetFilter:
 
     def reset(self) -> None:
         self.kf, self.started, self.missed, self.rejected = self._new_filter(), False, 0, 0
+        self.takeovers, self._candidate = 0, None

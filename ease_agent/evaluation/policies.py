@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 from ease_agent.models import shipped
 
 if TYPE_CHECKING:
+    from ease_agent.control.controller import ControllerConfig
     from ease_agent.evaluation.episodes import Policy
 
 LEARNED = ("ease", "hybrid", "supervised")
@@ -45,12 +46,29 @@ def _file_digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
+def focus_controller() -> ControllerConfig:
+    """The controller the focus-steered policy runs: `ease agent`'s default focus steering."""
+    from ease_agent.control.controller import ControllerConfig
+
+    return ControllerConfig(steer="focus")
+
+
+def policy_model(name: str, checkpoints: dict[str, Path] | None = None) -> str | None:
+    """What an episode's record names the model policy `name` ran by (None: a baseline): its
+    checkpoint's `model_identity`, and for the focus-steered policy how it measures the focus
+    too, so that episodes run under another measurement (a changed default) run again as well."""
+    identity = model_identity(checkpoint_of(name, checkpoints))
+    if identity is None or name not in FOCUS_STEERED:
+        return identity
+    return f"{identity}+focus:{focus_controller().focus_measurement}"
+
+
 def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None,
                 threads: int | None = 1) -> Policy:
     """The policy called `name`. Learned ones load their checkpoint (the shipped one unless
     `checkpoints` names another); `seed` seeds whatever the policy draws at random."""
     from ease_agent import checkpoint
-    from ease_agent.control.controller import ControllerConfig, EaseController
+    from ease_agent.control.controller import EaseController
     from ease_agent.evaluation.baselines import OraclePid, RandomPolicy, StopPolicy, TrackerPid
     from ease_agent.evaluation.detector_pid import HogPid
     from ease_agent.evaluation.episodes import ControllerPolicy
@@ -60,7 +78,7 @@ def make_policy(name: str, seed: int, checkpoints: dict[str, Path] | None = None
         focus = name in FOCUS_STEERED
         # The encoder through ONNX Runtime, as the live agent runs it (1.8x faster than torch here).
         model = checkpoint.load(path, threads=threads, backend="onnxruntime")
-        config = ControllerConfig(steer="focus") if focus else None
+        config = focus_controller() if focus else None
         return ControllerPolicy(name, EaseController(model, config, seed=seed))
     if name == "mil_pid":
         return TrackerPid()

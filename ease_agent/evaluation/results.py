@@ -118,7 +118,7 @@ def episode_record(trace: EpisodeTrace, horizons: Sequence[Horizon], frames: int
     seed and the run's `frames`), per horizon AR, AL, lost, kept and in view, and for a policy
     with a segmentation signal every detector's scores and the keyframe summary. `detail` adds
     what the plots draw: the paths, and L_E, the true boundaries and the first keyframes. `model`:
-    the checkpoint a learned policy ran (`policies.model_identity`)."""
+    the model a learned policy ran (`policies.policy_model`)."""
     record: dict[str, Any] = {"policy": trace.policy, "scenario": trace.scenario, "seed": trace.seed,
                               "frames": frames, "code_version": code_version, "seconds": trace.seconds}
     if model is not None:

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from ease_agent.evaluation.episodes import EpisodeTrace, run_episodes
-from ease_agent.evaluation.policies import POLICIES, checkpoint_of, make_policy, model_identity
+from ease_agent.evaluation.policies import POLICIES, make_policy, policy_model
 from ease_agent.evaluation.store import Key
 from ease_agent.evaluation.tracking import MAX_STEPS, SESSION_STEPS, Horizon
 from ease_agent.spawning import ctrl_c_deaf_spawn
@@ -83,7 +83,7 @@ class Job:
     max_steps: int
     checkpoints: dict[str, Path]
     spec: Scenario | None = None  # a scenario from a file (the workers cannot look it up by name)
-    #: The policy's checkpoint, by `model_identity` (None: a baseline).
+    #: The policy's model, by `policies.policy_model` (None: a baseline).
     model: str | None = None
 
     @property
@@ -106,7 +106,7 @@ def run_job(job: Job) -> EpisodeTrace:
 
 def jobs(config: EvalConfig) -> list[Job]:
     files = {s.name: s for s in config.extra_scenarios}
-    models = {p: model_identity(checkpoint_of(p, config.checkpoints)) for p in config.policies}
+    models = {p: policy_model(p, config.checkpoints) for p in config.policies}
     return [Job(p, s, seed, config.frames, dict(config.checkpoints), files.get(s), models[p])
             for p in config.policies for s in config.scenarios for seed in config.seeds()]
 

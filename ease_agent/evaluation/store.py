@@ -2,8 +2,9 @@
 sitting (the headline table is hundreds of 60-s episodes: hours on two cores) runs in chunks:
 `ease eval --out DIR --resume` skips every episode DIR's store already holds and adds the rest.
 
-A learned policy's record names its checkpoint (`checkpoint`, the file's digest): an episode run
-with a checkpoint since replaced is not held, and runs again with the new one.
+A learned policy's record names its checkpoint (`checkpoint`, the file's digest; the focus-steered
+policy's adds its focus measurement, `policies.policy_model`): an episode run with a checkpoint
+since replaced, or under another focus measurement, is not held, and runs again with the new one.
 
 A record is an episode's figures (`results.episode_record`), not its trace: about a kilobyte, so
 a whole table's store can be committed beside its report and resumed from another checkout. One

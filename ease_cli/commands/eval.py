@@ -114,8 +114,8 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
                          "to run only the others, or choose another --out")
     replaced = sum(job.key in store and job.key not in held for job in todo)
     if replaced:
-        print(f"ease eval: {replaced} episode(s) in {store.folder} were run with another checkpoint than "
-              "the one named now; they run again", file=sys.stderr)
+        print(f"ease eval: {replaced} episode(s) in {store.folder} were run with another checkpoint "
+              "(or focus measurement) than the one named now; they run again", file=sys.stderr)
     if store.damaged_lines:
         print(f"ease eval: {store.damaged_lines} damaged line(s) in {store.folder} skipped; "
               "their episodes run again", file=sys.stderr)

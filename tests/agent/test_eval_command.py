@@ -19,7 +19,7 @@ import torch
 from processes import alive, children_of
 from waiting import wait_for
 
-from ease_agent.evaluation.policies import model_identity
+from ease_agent.evaluation.policies import model_identity, policy_model
 
 EASE = str(Path(sys.executable).parent / "ease")
 HEADLINE = {"episodes", "session", "advat"}
@@ -139,8 +139,9 @@ def test_a_long_evaluation_goes_on_where_it_stopped(tmp_path: Path) -> None:
 
 def test_episodes_of_a_replaced_checkpoint_run_again_with_the_new_one(tmp_path: Path,
                                                                      small_checkpoint: Path) -> None:
-    """A learned policy's record names its checkpoint by digest: resumed with another checkpoint
-    for the same policy, the store's episodes are not taken for the new model's; they run again."""
+    """A learned policy's record names its checkpoint by digest (the focus-steered one's with its
+    focus measurement): resumed with another checkpoint for the same policy, the store's episodes
+    are not taken for the new model's; they run again."""
     out, other = tmp_path / "eval", tmp_path / "other.pt"
     payload = torch.load(small_checkpoint, weights_only=True)
     payload["info"] = {"variant": "ease", "retrained": True}  # another file, another digest
@@ -151,7 +152,8 @@ def test_episodes_of_a_replaced_checkpoint_run_again_with_the_new_one(tmp_path: 
     assert first.returncode == 0, first.stderr
     focus_file = out / "episodes" / "ease_focus_pid--room.jsonl"
     [record] = [json.loads(line) for line in focus_file.read_text().splitlines()]
-    assert record["checkpoint"] == model_identity(small_checkpoint)
+    assert record["checkpoint"] == policy_model("ease_focus_pid", {"ease": small_checkpoint})
+    assert record["checkpoint"].startswith(model_identity(small_checkpoint))
     assert "checkpoint" not in json.loads((out / "episodes" / "stop--room.jsonl").read_text())
     again = ease_eval(*args, "--checkpoint", f"ease={small_checkpoint}")
     assert "another checkpoint" not in again.stderr  # the same one: held
@@ -160,8 +162,8 @@ def test_episodes_of_a_replaced_checkpoint_run_again_with_the_new_one(tmp_path: 
     assert replaced.returncode == 0, replaced.stderr
     assert "1 episode(s)" in replaced.stderr and "another checkpoint" in replaced.stderr
     lines = focus_file.read_text().splitlines()
-    assert [json.loads(line)["checkpoint"] for line in lines] == [model_identity(small_checkpoint),
-                                                                 model_identity(other)]
+    assert [json.loads(line)["checkpoint"] for line in lines] == [
+        policy_model("ease_focus_pid", {"ease": path}) for path in (small_checkpoint, other)]
     assert json.loads((out / "results.json").read_text())["config"]["resumed_episodes"] == 1  # stop only
 
 

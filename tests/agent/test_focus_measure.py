@@ -5,10 +5,14 @@ wide, and the options are checked when configured."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import torch
 
 from ease_agent.control.controller import ControllerConfig
+from ease_agent.evaluation.policies import checkpoint_of, model_identity, policy_model
+from ease_agent.evaluation.store import EpisodeStore
 from ease_agent.perception.error_map import attention, without_bands
 
 
@@ -45,3 +49,22 @@ def test_a_full_width_band_is_taken_out_and_the_person_stays() -> None:
 def test_bad_focus_options_are_refused(options: dict[str, object], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         ControllerConfig(steer="focus", **options)  # type: ignore[arg-type]
+
+
+def test_an_evaluation_runs_again_the_focus_episodes_of_another_measurement(tmp_path: Path) -> None:
+    """The store keys a focus-steered episode by checkpoint and focus measurement: a record from
+    before the default changed (the checkpoint's digest alone, or another measurement) is not
+    held, so `ease eval --resume` runs it again; the learned policy's record is unchanged."""
+    digest = model_identity(checkpoint_of("ease_focus_pid"))
+    assert policy_model("ease") == digest and policy_model("stop") is None
+    default = ControllerConfig(steer="focus").focus_measurement
+    assert policy_model("ease_focus_pid") == f"{digest}+focus:{default}"
+    raw = ControllerConfig(steer="focus", focus_measure="raw", focus_smoothing=0.0)
+    assert raw.focus_measurement == "raw/0" != default
+    store = EpisodeStore(tmp_path)
+    key = ("ease_focus_pid", "room", 0, 1800)
+    store.add({"policy": key[0], "scenario": key[1], "seed": key[2], "frames": key[3], "checkpoint": digest})
+    assert key in store and not store.holds(key, policy_model("ease_focus_pid"))
+    store.add({"policy": key[0], "scenario": key[1], "seed": key[2], "frames": key[3],
+               "checkpoint": policy_model("ease_focus_pid")})
+    assert EpisodeStore(tmp_path).holds(key, policy_model("ease_focus_pid"))

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
-from ease_agent.control.target_filter import TargetFilter
+from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
 
 UNIFORM = torch.full((7, 7), 1 / 49)
 
@@ -53,3 +54,51 @@ def test_a_diffuse_alpha_is_not_a_measurement() -> None:
     assert not target.is_focused(UNIFORM) and target.is_focused(peaked(0))
     target.update((10.0, 10.0), UNIFORM)
     assert target.point == (112.0, 112.0) and not target.started
+
+
+def test_a_track_starts_only_on_a_focus_that_persists() -> None:
+    """`confirm_after`: a one-frame focus (the first frames' noise, a pitch band) starts nothing;
+    five measurements close together start the track where they are. The default starts on the
+    first, as before."""
+    confirming = TargetFilter(224, 224, TargetFilterConfig(confirm_after=5))
+    first = TargetFilter(224, 224)
+    for target in (confirming, first):
+        target.update((20.0, 30.0), peaked(0))  # a spurious first focus, far from the person
+    assert first.started and abs(first.point[0] - 20.0) < 1 and not confirming.started
+    for i in range(4):
+        confirming.update((150.0 + 2 * i, 110.0), peaked(5))
+        assert not confirming.started  # 1, 2, 3 then 4 measurements of the person
+    confirming.update((158.0, 110.0), peaked(5))
+    assert confirming.started and abs(confirming.point[0] - 155.0) < 8 and confirming.takeovers == 0
+    scattered = TargetFilter(224, 224, TargetFilterConfig(confirm_after=3))
+    for x in (20.0, 120.0, 200.0, 60.0, 160.0):  # never twice in one place
+        scattered.update((x, 100.0), peaked(3))
+    assert not scattered.started
+
+
+def run_on_two_spots(config: TargetFilterConfig, background_every: int) -> TargetFilter:
+    """60 frames started on a background spot, which the focus is on every `background_every`-th
+    frame after; on the person (walking right) in the others."""
+    target = TargetFilter(224, 224, config)
+    for i in range(60):
+        measured = (30.0, 100.0) if i % background_every == 0 else (170.0 + 0.5 * i, 110.0)
+        target.update(measured, peaked(3))
+    return target
+
+
+def test_a_focus_the_gate_keeps_refusing_in_one_place_takes_the_track_over() -> None:
+    """Started on the background, the gate refuses the person for good (the office failure,
+    docs/control.md); with `takeover_after` the refused measurements that persist in one place,
+    more often than the track's own, restart the track on them, and the background (now the
+    refused one, less often) does not take it back. Without the option the track stays on the
+    background; with two spots measured equally often, the track does not trade places."""
+    stuck = run_on_two_spots(TargetFilterConfig(), background_every=3)
+    assert abs(stuck.point[0] - 30.0) < 10 and stuck.rejected >= 30 and stuck.takeovers == 0
+    taken = run_on_two_spots(TargetFilterConfig(takeover_after=8), background_every=3)
+    assert taken.takeovers == 1 and abs(taken.point[0] - 199.5) < 20
+    even = run_on_two_spots(TargetFilterConfig(takeover_after=8), background_every=2)
+    assert even.takeovers == 0 and abs(even.point[0] - 30.0) < 10
+    with pytest.raises(ValueError, match="confirm_after"):
+        TargetFilterConfig(confirm_after=0)
+    with pytest.raises(ValueError, match="takeover_after"):
+        TargetFilterConfig(takeover_after=-1)

@@ -19,8 +19,8 @@ variant, read from `docs/results/episodes/`) beside it.
     .venv/bin/python benchmarks/measure_focus_measures.py --scenario office --variants confirm,takeover
     .venv/bin/python benchmarks/measure_focus_measures.py --headline --variants raw --workers 2
 
-Writes benchmarks/results/focus_measures-SCENARIO.json (focus_tracks-SCENARIO.json for the `TRACKS`
-variants alone; focus_measures-headline.json with --headline).
+Writes benchmarks/results/focus_measures-SCENARIO.json, or -headline.json with --headline
+(focus_tracks-... for the `TRACKS` variants alone).
 """
 
 from __future__ import annotations
@@ -121,6 +121,11 @@ def headline(variants: list[str], workers: int) -> dict[str, object]:
     return record
 
 
+def family(variants: list[str]) -> str:
+    """The results file's name: the track variants alone have their own."""
+    return "focus_tracks" if set(variants) <= set(TRACKS) else "focus_measures"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="office")
@@ -129,19 +134,19 @@ def main() -> None:
     parser.add_argument("--headline", action="store_true", help="the headline table's seeds and scenarios")
     parser.add_argument("--workers", type=int, default=2, help="parallel sessions (--headline)")
     args = parser.parse_args()
+    variants = args.variants.split(",")
     if args.headline:
-        finish("focus_measures-headline", headline(args.variants.split(","), args.workers), quick=False)
+        finish(f"{family(variants)}-headline", headline(variants, args.workers), quick=False)
         return
     torch.set_num_threads(1)
     frames, seeds = (300, TUNING_SEEDS[:1]) if args.quick else (SESSION_STEPS, TUNING_SEEDS)
     record: dict[str, object] = {"scenario": args.scenario, "seeds": list(seeds), "frames": frames}
-    for name in args.variants.split(","):
+    for name in variants:
         started = time.monotonic()
         traces = run_episodes(focus_policy(name), args.scenario, seeds, max_steps=frames)
         record[name] = {**summary(traces), "seconds": round(time.monotonic() - started)}
         print(name, record[name], flush=True)
-    family = "focus_tracks" if set(args.variants.split(",")) <= set(TRACKS) else "focus_measures"
-    finish(f"{family}-{args.scenario}", record, quick=args.quick)
+    finish(f"{family(variants)}-{args.scenario}", record, quick=args.quick)
 
 
 if __name__ == "__main__":

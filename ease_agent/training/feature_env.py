@@ -23,6 +23,7 @@ inside a step, 1 after a reset) and the last frame's truth. Episodes restart at 
 from __future__ import annotations
 
 import functools
+import multiprocessing
 import signal
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -125,8 +126,12 @@ def make_feature_env(spec: FeatureEnvSpec) -> FeatureFrames:
 
     threads = None
     if spec.own_process:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
         threads = 1
+        # A spawned environment leaves Ctrl-C to the learner. Only there: AsyncVectorEnv also
+        # builds one environment in the learner's process (to read the spaces), which must keep
+        # its Ctrl-C (ignored there, `ease train` could no longer be interrupted).
+        if multiprocessing.parent_process() is not None:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
     encoder = FeatureEncoder(replace(spec.encoder, weights=EMBEDDED, threads=threads))
     encoder.net.load_state_dict(spec.encoder_state)
     encoder.weights_changed()

@@ -9,6 +9,9 @@ import multiprocessing
 import os
 import signal
 import time
+from collections.abc import Iterator
+
+import pytest
 
 from ease_agent.spawning import ctrl_c_deaf_spawn
 
@@ -22,10 +25,19 @@ def interrupted_at_start(context: multiprocessing.context.BaseContext) -> int | 
     return worker.exitcode
 
 
-def test_a_worker_interrupted_while_it_starts_lives_on_where_a_plain_one_dies() -> None:
-    handler = signal.getsignal(signal.SIGINT)
+@pytest.fixture
+def answering_ctrl_c() -> Iterator[None]:
+    """This process answers Ctrl-C, as `ease eval` does, set anew: what ran before in the test
+    process (native libraries included) may have left SIGINT ignored at the OS level, and a plain
+    worker would inherit that."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
+def test_a_worker_interrupted_while_it_starts_lives_on_where_a_plain_one_dies(answering_ctrl_c) -> None:  # type: ignore[no-untyped-def]
     assert interrupted_at_start(ctrl_c_deaf_spawn()) == 0
-    assert signal.getsignal(signal.SIGINT) is handler  # this process still answers Ctrl-C
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # this process still answers it
     assert interrupted_at_start(multiprocessing.get_context("spawn")) != 0
 
 

@@ -4,6 +4,7 @@ feeding one learner."""
 
 from __future__ import annotations
 
+import signal
 from dataclasses import replace
 from pathlib import Path
 
@@ -80,8 +81,11 @@ def test_each_frame_is_encoded_by_the_learners_encoder_and_a_step_holds_the_acti
 def test_environments_in_spawned_processes_give_what_this_process_gives(calibrated) -> None:  # type: ignore[no-untyped-def]
     spec = spec_of(calibrated)
     runs = []
+    handler = signal.getsignal(signal.SIGINT)
     for processes in (True, False):
         envs = feature_envs(replace(spec, own_process=processes), 2, processes=processes)
+        # The environment AsyncVectorEnv builds here to read the spaces leaves Ctrl-C alone.
+        assert signal.getsignal(signal.SIGINT) is handler
         try:
             observations, _ = envs.reset(seed=[5, 6])
             steps = [(observations["features"], np.ones(2, int))]

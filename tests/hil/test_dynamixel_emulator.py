@@ -243,6 +243,9 @@ def test_a_late_reply_to_an_earlier_instruction_is_not_taken_as_this_ones_data(l
     replies = bus.bulk_read([(1, 132, 4), (10, 0, 2)])  # a length per servo
     assert len(replies[1]) == 4 and len(replies[10]) == 2 and bus.stats.stale_replies == 3
     assert bus.stats.retries == 0  # the real reply was there: nothing had to be asked again
-    # An error status carries no data and is never taken for stale: it is raised.
+    # An error status carries no data and is never taken for stale: it is raised. (With the fault
+    # still on, a late empty status would come first, and for a write that is a valid reply:
+    # whether the error came in the same read was up to the machine's load.)
+    virtual.servo(1).inject(None)
     with pytest.raises(d.AccessError):
         bus.write(1, 0, b"\x00\x00")  # the model number is read-only

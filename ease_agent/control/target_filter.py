@@ -14,10 +14,9 @@ that persists (`confirm_after` measurements close together), and a focus the gat
 refusing in one place takes the track over (`takeover_after`) when it has been measured at
 least `takeover_ratio` times as often as the track since it appeared: of two spots the focus
 alternates between, the one it is on clearly more often is followed, and two about equal ones
-do not trade the track back and forth. Both
-options count such measurements in one candidate: each measurement the track does not take
-joins the candidate when it lies within `candidate_radius_px` of it, and starts a new one
-otherwise.
+do not trade the track back and forth. Both options count such measurements in one candidate:
+each measurement the track does not take joins the candidate when it lies within
+`candidate_radius_px` of it, and starts a new one otherwise.
 """
 
 from __future__ import annotations

@@ -172,18 +172,22 @@ def _digest(path: Path) -> str:
 PACKAGE_WEIGHTS_SHA256 = "579344248a93e23026e6b78f1f6faf0bc1d282386f6c881cdbaacd49cabf77db"
 
 
+def _unreadable(path: Path, exc: Exception) -> str:
+    return f"{path} is not a readable state dict ({type(exc).__name__})"
+
+
 def _read_state(path: Path) -> object:
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:
-        refused = f"{path} is not a readable state dict ({type(exc).__name__})"
+        refused = _unreadable(path, exc)
     if _digest(path) != PACKAGE_WEIGHTS_SHA256:
         raise Lite0WeightsError(f"{refused}; a file in torch's legacy format is read only when it is "
                                 "the package's, any other must be saved with torch.save (zip format)")
     try:
         return torch.load(path, map_location="cpu", weights_only=False)
     except Exception as exc:
-        raise Lite0WeightsError(f"{path} is not a readable state dict ({type(exc).__name__})") from None
+        raise Lite0WeightsError(_unreadable(path, exc)) from None
 
 
 def load_lite0(weights: Lite0Weights | None = None) -> Lite0:

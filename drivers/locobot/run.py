@@ -22,9 +22,13 @@ from drivers.locobot.errors import DeviceRefused
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.options import BusOptionsError, add_bus_options, bus_options
 from firmware_bridge.bus.profiles import ProfileError
-from firmware_bridge.parent_watch import die_with_supervisor
+from firmware_bridge.parent_watch import die_with_supervisor, stop_within, watch_supervisor
 
 EXIT_CONFIG, EXIT_DEVICE = 2, 3
+#: A stop (the device made safe, the bus left) still going this long is stuck: the process ends
+#: with its stacks printed. Below `ease drive`'s 15-s wait, so a supervisor sees the stacks, and
+#: above the slowest clean stop (the arm's 3-s move to its sleep pose, a 3-s bus close).
+STOP_DEADLINE_S = 10.0
 DRIVERS = ("base", "arm", "camera", "emulator")
 log = logging.getLogger("drivers.locobot")
 
@@ -54,7 +58,7 @@ def _make_driver(name: str, node: Node, config: DriveConfig):  # type: ignore[no
 
 
 def main(argv: list[str] | None = None) -> int:
-    die_with_supervisor()
+    supervisor = die_with_supervisor()
     parser = argparse.ArgumentParser(prog="python -m drivers.locobot.run")
     parser.add_argument("driver", choices=DRIVERS)
     parser.add_argument("--config", type=Path, required=True)
@@ -76,8 +80,15 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_CONFIG
 
     stop = threading.Event()
+
+    def begin_stop() -> None:
+        stop.set()
+        stop_within(STOP_DEADLINE_S)
+
     for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
+        signal.signal(signum, lambda *_: begin_stop())
+    if supervisor is not None:  # the kernel's SIGTERM on the supervisor's death, and a backstop
+        watch_supervisor(supervisor, begin_stop)
     with Node(f"{args.driver}_driver" if args.driver != "emulator" else "emulated_robot",
               robot=bus.robot, profile=profile) as node, _in_process_emulation(args.driver, config):
         try:

@@ -10,7 +10,7 @@ import threading
 from pathlib import Path
 
 import pytest
-from processes import pids_running
+from processes import describe, pids_running
 from waiting import wait_for
 
 from firmware_bridge.bus.messages import VelocityCommand
@@ -48,7 +48,9 @@ def test_a_killed_ease_drive_takes_its_drivers_with_it_and_the_base_stops(tmp_pa
                     drive.kill()
                     drive.wait(10)
                     # The kernel tells the orphan (PR_SET_PDEATHSIG), and it stops as on Ctrl-C: base first.
-                    assert wait_for(lambda: not pids_running("drivers.locobot.run", str(config)), 10)
+                    # However that stop goes, it ends within the driver's STOP_DEADLINE_S (10 s).
+                    gone = wait_for(lambda: not pids_running("drivers.locobot.run", str(config)), 20)
+                    assert gone, "\n".join(describe(pid) for pid in driver)
                     assert wait_for(lambda: kobuki.state.base_control.speed == 0, 2.0)
                 finally:  # stop publishing before the node (and its publisher) closes
                     done.set()

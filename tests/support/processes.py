@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 
@@ -39,3 +41,24 @@ def alive(pid: int) -> bool:
     """Whether `pid` is a process that has not exited (a zombie has)."""
     found = _state_and_parent(pid)
     return found is not None and found[0] != "Z"
+
+
+def describe(pid: int) -> str:
+    """What a process that should have ended is doing: its state and signal masks from /proc,
+    and its Python stacks (py-spy, beside this interpreter) when it can be read."""
+    lines = []
+    try:
+        status = Path(f"/proc/{pid}/status").read_text().splitlines()
+        lines += [line for line in status if line.split(":")[0] in
+                  ("State", "PPid", "SigPnd", "ShdPnd", "SigBlk", "SigIgn", "SigCgt")]
+    except OSError as exc:
+        return f"pid {pid}: {exc}"
+    py_spy = Path(sys.executable).parent / "py-spy"
+    if py_spy.exists():
+        try:
+            dump = subprocess.run([str(py_spy), "dump", "--pid", str(pid)], capture_output=True,
+                                  text=True, timeout=30)
+            lines.append(dump.stdout + dump.stderr)
+        except subprocess.TimeoutExpired:
+            lines.append("py-spy dump timed out")
+    return f"pid {pid}:\n" + "\n".join(lines)

@@ -39,6 +39,7 @@ from measure_lite0_focus_steering import summary
 from ease_agent import checkpoint
 from ease_agent.checkpoint import AgentModel
 from ease_agent.control.controller import ControllerConfig, EaseController
+from ease_agent.control.head import HeadConfig
 from ease_agent.control.target_filter import TargetFilterConfig
 from ease_agent.evaluation.episodes import ControllerPolicy, run_episodes
 from ease_agent.evaluation.intervals import t_interval
@@ -62,7 +63,15 @@ TRACKS: dict[str, dict[str, object]] = {
     "confirm": {"target_filter": TargetFilterConfig(confirm_after=5)},
     "takeover": {"target_filter": TargetFilterConfig(takeover_after=10)},
     "confirm_takeover": {"target_filter": TargetFilterConfig(confirm_after=5, takeover_after=10)}}
-VARIANTS = MEASURES | TRACKS
+#: The camera head panned to keep the focus centred, the base following the head (`HeadConfig`),
+#: on the default measurement and track.
+HEADS: dict[str, dict[str, object]] = {
+    "head": {"head": HeadConfig(), "allow_for_own_turns": True},
+    "head_slow": {"head": HeadConfig(gain=0.1, max_rate_rad_s=0.6, deadband_rad=0.09),
+                  "allow_for_own_turns": True},
+    "head_raw": {"head": HeadConfig()},
+    "own_turns": {"allow_for_own_turns": True}}
+VARIANTS = MEASURES | TRACKS | HEADS
 
 
 @functools.lru_cache(maxsize=1)
@@ -122,8 +131,11 @@ def headline(variants: list[str], workers: int) -> dict[str, object]:
 
 
 def family(variants: list[str]) -> str:
-    """The results file's name: the track variants alone have their own."""
-    return "focus_tracks" if set(variants) <= set(TRACKS) else "focus_measures"
+    """The results file's name: the track and head variants alone have their own."""
+    for name, group in (("focus_tracks", TRACKS), ("focus_head", HEADS)):
+        if set(variants) <= set(group):
+            return name
+    return "focus_measures"
 
 
 def main() -> None:

@@ -80,6 +80,12 @@ class EaseTrackEnv(gym.Env):
         truncated = self._steps >= self.max_steps
         return self._frame, reward, terminated, truncated, info
 
+    def point_head(self, pan: float) -> None:
+        """Turn the camera head to `pan` (rad, left positive; the tilt stays as it is) during the
+        next step: the twin's pan servo, position-controlled at up to pi rad/s."""
+        assert self.world is not None, "call reset() first"
+        self.world.robot.set_joint_targets({"pan": float(pan)})
+
     def _observe(self) -> np.ndarray:
         assert self.world is not None
         return self.world.render() if self._blank is None else self._blank

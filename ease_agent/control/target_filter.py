@@ -21,6 +21,7 @@ each measurement the track does not take joins the candidate when it lies within
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -154,6 +155,14 @@ class TargetFilter:
             return None
         self._candidate = None
         return candidate.point
+
+    def camera_panned(self, column_after: Callable[[float], float]) -> None:
+        """The camera turned: the track (and a candidate) move to the column where their points
+        are seen now (`head.column_after_pan`), so the head's motion is not read as the target's."""
+        if self.started:
+            self.kf.x[0, 0] = column_after(float(self.kf.x[0, 0]))
+        if self._candidate is not None:
+            self._candidate.point[0] = column_after(float(self._candidate.point[0]))
 
     def _distance(self, point: tuple[float, float]) -> float:
         """Squared Mahalanobis distance of a measurement from the predicted position."""

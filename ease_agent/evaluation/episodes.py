@@ -45,15 +45,18 @@ class ControllerPolicy:
         self.errors: list[float | None] = []
         self.keyframes: list[int] = []
         self.keyframe_jpegs: list[bytes] = []
+        self.pan: float | None = None  # the head's pan the last decision asked for (None: no head)
 
     def begin(self, frame: np.ndarray, info: dict[str, Any]) -> None:
         self.controller.reset()
         self.errors, self.keyframes, self.keyframe_jpegs = [], [], []
+        self.pan = None
 
     def act(self, frame: np.ndarray, info: dict[str, Any]) -> int:
         decision = self.controller.decide(frame, bumper=bool(info.get("bumper")))
         self.errors.append(decision.perception.error)
         self._keep(decision.perception.keyframe)
+        self.pan = decision.pan
         return decision.action
 
     def end(self, frame: np.ndarray, info: dict[str, Any]) -> None:
@@ -108,6 +111,8 @@ def run_episode(policy: Policy, env: EaseTrackEnv, seed: int) -> EpisodeTrace:
     infos = [info]
     while True:
         action = policy.act(frame, info)
+        if (pan := getattr(policy, "pan", None)) is not None:
+            env.point_head(pan)
         frame, reward, terminated, truncated, info = env.step(action)
         rewards.append(float(reward))
         actions.append(int(action))

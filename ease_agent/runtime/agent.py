@@ -29,7 +29,7 @@ from ease_agent.runtime.adaptation import OnlineAdaptation
 from ease_agent.runtime.frames import SequenceCounter, UnusableFrame, frame_to_rgb
 from ease_agent.runtime.offpath import OffPathWorker
 from firmware_bridge.bus.estop import EstopIntake, EstopLatch
-from firmware_bridge.bus.messages import AgentState, AgentStatus, RawImage, VelocityCommand
+from firmware_bridge.bus.messages import AgentState, AgentStatus, PanTiltCommand, RawImage, VelocityCommand
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
 
@@ -86,6 +86,8 @@ class EaseAgent:
         self.estop = EstopIntake(node, EstopLatch())
         self.nodes = node.watch_nodes()
         self.commands = node.publisher(Topic.BASE_CMD_VEL)
+        # The camera head, where the controller turns it (ControllerConfig.head).
+        self.head = node.publisher(Topic.PAN_TILT_COMMAND) if config.controller.head is not None else None
         self.status = node.publisher(Topic.AGENT_STATUS)
         self.results = PerceptionPublisher(node)
         self.rerun: OffPathWorker[tuple[PerceptionResult, np.ndarray, int, float | None]] | None = None
@@ -143,6 +145,7 @@ class EaseAgent:
         self.inputs.last_frame_at = now
         self.action = decision.primitive.name
         self._command(decision.primitive.linear, decision.primitive.angular, now)
+        self._point_head(decision.pan)
         self.counters.latencies_ms.append((time.time_ns() - frame.header.stamp_ns) / 1e6)
         self.counters.processed += 1
         self._after_command(decision.perception, image, frame)
@@ -152,6 +155,14 @@ class EaseAgent:
         self.commands.publish(VelocityCommand(linear_x=command.linear, angular_z=command.angular,
                                               source=COMMAND_SOURCE))
         self.holding_reason = ", ".join(r for r in command.reasons if r in STOP_REASONS)
+
+    def _point_head(self, pan: float | None) -> None:
+        """The head's pan, after the base's command; none while the agent holds the base (an
+        emergency stop, stale frames...): the robot then makes no motion of its own."""
+        head = self.config.controller.head
+        if self.head is None or head is None or pan is None or self.holding_reason:
+            return
+        self.head.publish(PanTiltCommand(pan=pan, tilt=head.tilt_rad))
 
     def _after_command(self, result: PerceptionResult, image: np.ndarray, frame: RawImage) -> None:
         """Everything that may wait until the command is out."""

@@ -7,7 +7,8 @@ starts or stops it pitches, and every horizontal edge of a wall or a desk moves 
 image's whole width; in the twin's office the raw peak left the person for such bands in the
 first second (docs/control.md, "The focus measurement"). The `TRACKS` variants keep the
 default measurement and change how the Kalman track on the focus starts (only on a focus that
-persists, `confirm`) and whether a focus its gate keeps refusing takes it over (`takeover`).
+persists, `confirm`) and whether a focus its gate keeps refusing takes it over (`takeover`). The
+`HEADS` variants move the camera head (`ControllerConfig.head`, docs/control.md "The camera head").
 
 60-s sessions on tuning seeds 1000-1009 (outside the headline table's 0-19); the twin's truth
 scores, nothing reads it while the sessions run. `--headline` runs the chosen variants on the
@@ -20,7 +21,7 @@ variant, read from `docs/results/episodes/`) beside it.
     .venv/bin/python benchmarks/measure_focus_measures.py --headline --variants raw --workers 2
 
 Writes benchmarks/results/focus_measures-SCENARIO.json, or -headline.json with --headline
-(focus_tracks-... for the `TRACKS` variants alone).
+(focus_tracks-... for the `TRACKS` variants alone, focus_head-... for the `HEADS` ones).
 """
 
 from __future__ import annotations
@@ -63,14 +64,11 @@ TRACKS: dict[str, dict[str, object]] = {
     "confirm": {"target_filter": TargetFilterConfig(confirm_after=5)},
     "takeover": {"target_filter": TargetFilterConfig(takeover_after=10)},
     "confirm_takeover": {"target_filter": TargetFilterConfig(confirm_after=5, takeover_after=10)}}
-#: The camera head panned to keep the focus centred, the base following the head (`HeadConfig`),
-#: on the default measurement and track.
+#: The camera head (`HeadConfig`), on the default measurement and track: held steady while the
+#: base turns and jumping to face the tracked focus (`head`), or jumping only (`head_unsteady`).
 HEADS: dict[str, dict[str, object]] = {
-    "head": {"head": HeadConfig(), "allow_for_own_turns": True},
-    "head_slow": {"head": HeadConfig(gain=0.1, max_rate_rad_s=0.6, deadband_rad=0.09),
-                  "allow_for_own_turns": True},
-    "head_raw": {"head": HeadConfig()},
-    "own_turns": {"allow_for_own_turns": True}}
+    "head": {"head": HeadConfig()},
+    "head_unsteady": {"head": HeadConfig(stabilise=False)}}
 VARIANTS = MEASURES | TRACKS | HEADS
 
 

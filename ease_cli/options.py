@@ -74,6 +74,16 @@ def add_steer_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steer", choices=tuple(STEERING), default=DEFAULT_STEERING,
                         help="who drives the base: a PID on the agent's focus point u_t, its bearing and "
                              "the distance its row says (default), or the learned policy (docs/control.md)")
+    parser.add_argument("--head", action="store_true",
+                        help="move the camera head too: held steady while the base turns, a jump to face "
+                             "the tracked focus near the edge of the view (with --steer focus; "
+                             "docs/control.md, 'The camera head')")
+
+
+def check_head_option(args: argparse.Namespace) -> None:
+    """--head moves the head for the focus steering, whose base follows where the head looks."""
+    if args.head and args.steer != "focus":
+        raise UsageError("--head needs --steer focus: the base follows where the head looks")
 
 
 def parse_actions(text: str) -> tuple[str, ...]:

@@ -15,18 +15,10 @@ from ease_agent.checkpoint import AgentModel
 from ease_agent.control.dqn import QPolicy
 from ease_agent.control.head import HeadConfig, HeadController, column_after_pan
 from ease_agent.control.primitives import INDEX, Primitive
-from ease_agent.control.steering import (
-    EXPECTED_DISTANCE_M,
-    PidConfig,
-    Steering,
-    bearing_of,
-    distance_of,
-    focal_px,
-)
+from ease_agent.control.steering import EXPECTED_DISTANCE_M, PidConfig, Steering, bearing_of, distance_of
 from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
 from ease_agent.perception.error_map import Attention, attention, without_bands
 from ease_agent.perception.pipeline import PerceptionResult
-from ease_agent.perception.predictor import shifted_columns
 
 
 @dataclass(frozen=True)
@@ -53,14 +45,10 @@ class ControllerConfig:
     #: frame to frame, a band from the base pitching lasts a frame or two. Both defaults are
     #: measured on the headline's 100 sessions: +109 AR over raw, paired (docs/control.md).
     focus_smoothing: float = 0.7
-    #: Pan the camera head to keep the filtered focus point centred, the base steering on the
-    #: focus's bearing from the base (`control/head.py`); None: the head stays level and ahead,
-    #: as the paper's agent.
+    #: Move the camera head: steady in the world while the base turns, a jump to face the
+    #: tracked focus when it nears the edge, the base steering on the focus's bearing from the
+    #: base (`control/head.py`); None: the head stays level and ahead, as the paper's agent.
     head: HeadConfig | None = None
-    #: Tell perception how far the agent's own turn (the base's commanded turn and the head's)
-    #: moved the scene since the last frame, so its predictor allows for it (an efference copy:
-    #: `EventPredictor.step`'s camera_shift) and the averaged focus map moves with the scene.
-    allow_for_own_turns: bool = False
 
     def __post_init__(self) -> None:
         if self.steer not in ("policy", "focus"):
@@ -100,8 +88,6 @@ class EaseController:
         self._held, self._frames = INDEX["stop"], 0
         self._smoothed: torch.Tensor | None = None
         self.head = HeadController(self.config.head) if self.config.head is not None else None
-        # rad the camera turned (left positive) since the frame before this one: in all, and by the base
-        self._own_turn = self._base_turn = 0.0
 
     def reset(self) -> None:
         """A new episode: forget the sequence, keep what was learnt."""
@@ -109,29 +95,21 @@ class EaseController:
         self.policy.reset()
         self._held, self._frames = INDEX["stop"], 0
         self.steering.reset()
-        self._smoothed, self._own_turn, self._base_turn = None, 0.0, 0.0
+        self._smoothed = None
         if self.head is not None:
             self.head.reset()
         if self.target is not None:
             self.target.reset()
 
     def decide(self, image: np.ndarray, stamp_ns: int = 0, bumper: bool = False) -> Decision:
+        result = self.perception.step(image, stamp_ns)
         height, width = image.shape[:2]
-        shift_px = self._scene_shift_px(width)
-        result = self.perception.step(image, stamp_ns, camera_shift_px=shift_px)
-        if shift_px and self._smoothed is not None:
-            self._smoothed = shifted_columns(self._smoothed, shift_px * self._smoothed.shape[-1] / width)
         if self.target is None:
             self.target = TargetFilter(width, height, self.config.target_filter)
-        if self.config.allow_for_own_turns and self._base_turn:  # the head's turn it was told at once
-            self.target.camera_panned(lambda x: column_after_pan(x, width, self._base_turn))
         focus = self._focus_of(result, width, height)
+        if self.head is not None and not self.head.looking:
+            focus = None  # the head is jumping: what the error map attends now is the jump's
         self.target.update(focus.point if focus else None, focus.alpha if focus else None)
-        turned = 0.0
-        if self.head is not None and self.target.started:
-            turned = self.head.follow(self.target.point[0], width)
-            if turned:
-                self.target.camera_panned(lambda x: column_after_pan(x, width, turned))
         if self.config.steer == "focus":
             self._held = self._towards_focus(width, height, bumper)
         elif self._frames % self.action_repeat == 0:
@@ -141,18 +119,24 @@ class EaseController:
         searching = self.config.search_when_lost and self.target.lost
         if searching:
             action = INDEX["turn_left"] if self.target.point[0] < width / 2 else INDEX["turn_right"]
-        pan = self.head.pan if self.head is not None else None
-        self._base_turn = self.primitives[action].angular * self.config.target_filter.dt
-        self._own_turn = turned + self._base_turn
+        pan = self._point_head(action, width)
         return Decision(action, self.primitives[action], result, searching, pan)
 
-    def _scene_shift_px(self, width: int) -> float:
-        """How far the agent's own turn since the last frame moved the scene across the image
-        (pixels at its centre, right positive: a turn to the left moves it right); 0 unless
-        `allow_for_own_turns`."""
-        if not self.config.allow_for_own_turns or not self._own_turn:
-            return 0.0
-        return focal_px(width) * float(np.tan(self._own_turn))
+    def _point_head(self, action: int, width: int) -> float | None:
+        """The head's pan for the coming frame (None without a head), the track moved to where
+        the camera's turn in the world will show it, the averaged error map dropped after a jump
+        (it averaged another view)."""
+        if self.head is None:
+            return None
+        assert self.target is not None
+        saccades = self.head.saccades
+        base_turn = self.primitives[action].angular * self.config.target_filter.dt
+        turned = self.head.step(self.target.point[0] if self.target.started else None, width, base_turn)
+        if turned:
+            self.target.camera_panned(lambda x: column_after_pan(x, width, turned))
+        if self.head.saccades != saccades:
+            self._smoothed = None
+        return self.head.pan
 
     def _focus_of(self, result: PerceptionResult, width: int, height: int) -> Attention | None:
         """The focus measurement the Kalman filter takes: perception's own attention, or one

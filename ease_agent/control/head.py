@@ -1,15 +1,23 @@
-"""The pan/tilt head keeps the focus point centred: a fast loop on the EASE signal itself.
+"""The pan/tilt head: steady while the base turns, a quick jump when the person nears the edge.
 
-The LoCoBot's camera sits on a pan/tilt head that the paper's agent never moves. Here the head
-pans towards the Kalman-filtered focus point u_t every frame (still no label: u_t is the error
-map's own argmax), while the base follows the head: the base steers on the person's bearing from
-the base (the head's pan plus the focus's bearing in the image), so the body turns to bring the
-head back to centre. The head turns faster than the base, so a person crossing the view stays
-in it while the base catches up. The tilt stays level: the focus steering reads distance from
-the focus row through a level camera (`steering.distance_of`).
+The LoCoBot's camera sits on a pan/tilt head that the paper's agent never moves. Moving it is
+not free for EASE: a turning camera makes every edge in view an error of the predictor, and
+the focus point u_t (the error map's argmax) leaves the person for them. Panning the head every
+frame towards u_t lost the person in every office session measured (`docs/control.md`, "The
+camera head"). So the head moves the way eyes do:
 
-A turn of the head moves the whole image: the target filter is told (`column_after_pan`), so the
-track does not read the head's own motion as the person's.
+- it is held steady in the world while the base turns under it (a vestibulo-ocular reflex: the
+  head turns against the base's own commanded turn), so the base's turning no longer moves the
+  scene across the image and is no longer an error;
+- when the tracked focus drifts more than `saccade_above_rad` off the optical axis, the head
+  jumps to face it (a saccade), and the agent takes no focus measurement until the jump is over
+  and the image has settled (saccadic suppression): the jump's own error is never attended.
+
+The base steers on the person's bearing from the base (the head's pan plus the focus's bearing
+in the image), so it turns to face where the head looks, and the reflex brings the head back to
+centre as it does. No label anywhere: the head follows the EASE signal's own track. The tilt
+stays level: the focus steering reads distance from the focus row through a level camera
+(`steering.distance_of`).
 """
 
 from __future__ import annotations
@@ -25,16 +33,17 @@ _PAN = next(j for j in LOCOBOT_WX250S.joints if j.name == "pan")
 
 @dataclass(frozen=True)
 class HeadConfig:
-    #: The share of the focus's bearing off the optical axis the head turns per frame: the rest
-    #: waits for the next frame's measurement (a full correction chases the focus's noise).
-    gain: float = 0.4
-    #: The fastest the head is asked to turn: under the pan servo's (the twin's servo, pi rad/s),
-    #: so it keeps up with every command within a frame, and the image shift it is told is true.
-    max_rate_rad_s: float = 2.5
+    #: A saccade when the tracked focus is this far off the optical axis: the head jumps to face it.
+    saccade_above_rad: float = math.radians(12.0)
+    #: How fast the pan servo turns (the twin's: pi rad/s): how many frames a jump takes.
+    servo_rate_rad_s: float = math.pi
+    #: Frames after a jump has ended with no focus measurement: the image and the predictor's
+    #: error (which compares the frame with one from before the jump) settle.
+    settle_frames: int = 2
+    #: Turn the head against the base's commanded turn, so the camera holds its direction.
+    stabilise: bool = True
     #: The pan range used, within the servo's own limits (+-90 deg on the LoCoBot).
     pan_limits_rad: tuple[float, float] = field(default_factory=lambda: (_PAN.min_rad, _PAN.max_rad))
-    #: Focus bearings smaller than this are left alone: the head does not hunt around the centre.
-    deadband_rad: float = math.radians(2.0)
     tilt_rad: float = 0.0  # level
     dt: float = 1.0 / 30.0
 
@@ -43,34 +52,50 @@ class HeadConfig:
         if not (_PAN.min_rad <= low < high <= _PAN.max_rad):
             raise ValueError(f"pan limits {self.pan_limits_rad} must lie within the servo's "
                              f"({_PAN.min_rad:.3f}, {_PAN.max_rad:.3f}) rad")
-        if not 0.0 < self.gain <= 1.0:
-            raise ValueError(f"head gain is a share in (0, 1], got {self.gain}")
-        if self.max_rate_rad_s <= 0.0 or self.deadband_rad < 0.0 or self.dt <= 0.0:
-            raise ValueError("head rate and frame time must be positive and the deadband not negative")
+        if self.saccade_above_rad <= 0.0 or self.servo_rate_rad_s <= 0.0 or self.dt <= 0.0:
+            raise ValueError("the saccade threshold, the servo's rate and the frame time must be positive")
+        if self.settle_frames < 0:
+            raise ValueError(f"settle_frames cannot be negative, got {self.settle_frames}")
 
 
 class HeadController:
-    """The pan angle to command, frame by frame, from the focus point's image column."""
+    """The pan angle to command, frame by frame."""
 
     def __init__(self, config: HeadConfig | None = None) -> None:
         self.config = config or HeadConfig()
         self.pan = 0.0
+        self.blind = 0  # frames still to go without a focus measurement (a jump under way)
+        self.saccades = 0
 
     def reset(self) -> None:
-        self.pan = 0.0
+        self.pan, self.blind, self.saccades = 0.0, 0, 0
 
-    def follow(self, x: float, width: int) -> float:
-        """Turn towards the focus at image column `x` (limited in rate and range); returns by
-        how much the head turned this frame (rad, left positive)."""
+    @property
+    def looking(self) -> bool:
+        """Whether this frame's focus may be measured: no jump under way or settling."""
+        return self.blind == 0
+
+    def step(self, track_x: float | None, width: int, base_turn: float) -> float:
+        """The head's command for the coming frame, given the tracked focus's image column
+        (None: no track yet) and the base's turn just commanded for the same frame (rad, left
+        positive). Returns how far the camera turns in the world by it (rad, left positive):
+        the jump, if there is one; the base's turn, as far as the pan range cannot take it."""
         c = self.config
-        bearing = bearing_of(x, width)
-        if abs(bearing) <= c.deadband_rad:
-            return 0.0
-        most = c.max_rate_rad_s * c.dt
-        turn = max(-most, min(most, c.gain * bearing))
+        was_blind = self.blind > 0
+        self.blind = max(0, self.blind - 1)
+        held = self.pan - base_turn if c.stabilise else self.pan
+        jump = 0.0
+        if track_x is not None and not was_blind:
+            bearing = bearing_of(track_x, width)
+            if abs(bearing) > c.saccade_above_rad:
+                jump = bearing
         low, high = c.pan_limits_rad
-        pan = max(low, min(high, self.pan + turn))
-        turned, self.pan = pan - self.pan, pan
+        pan = max(low, min(high, held + jump))
+        executed = abs(pan - max(low, min(high, held)))
+        if jump and executed > 1e-3:
+            self.saccades += 1
+            self.blind = math.ceil(executed / (c.servo_rate_rad_s * c.dt)) + c.settle_frames
+        turned, self.pan = pan - self.pan + base_turn, pan
         return turned
 
     def base_bearing(self, x: float, width: int) -> float:

@@ -115,27 +115,21 @@ class Perception:
         """For random encoder weights: re-estimate batch-norm statistics on frames like these."""
         return self.encoder.recalibrate_batchnorm(frames)
 
-    def step(self, image: np.ndarray, stamp_ns: int = 0, camera_shift_px: float = 0.0) -> PerceptionResult:
-        """One frame. `camera_shift_px`: how far the camera's own turn since the last frame moved
-        the scene across the image (pixels, right positive), for the predictor to allow for."""
+    def step(self, image: np.ndarray, stamp_ns: int = 0) -> PerceptionResult:
         height, width = image.shape[:2]
         features, attended = self.encoder.encode_stages(image)
         return self.step_features(features[0], (width, height), image, stamp_ns,
-                                  attended=None if attended is None else attended[0],
-                                  camera_shift_px=camera_shift_px)
+                                  attended=None if attended is None else attended[0])
 
     def step_features(self, features: torch.Tensor, size: tuple[int, int], image: np.ndarray | None = None,
-                      stamp_ns: int = 0, attended: torch.Tensor | None = None,
-                      camera_shift_px: float = 0.0) -> PerceptionResult:
+                      stamp_ns: int = 0, attended: torch.Tensor | None = None) -> PerceptionResult:
         """The same for a frame already encoded elsewhere (a training environment's own process
         runs the frozen encoder): `size` is the frame's (width, height), for u_t in pixels.
         Without the image there are boundaries but no keyframes. `attended`: the feature map the
         predictor learns on and the attention comes from, when it is not `features` (an earlier,
         finer stage of the encoder: `benchmarks/measure_focus_signals.py`)."""
         self.frame += 1
-        scored_map = features if attended is None else attended
-        shift = camera_shift_px * scored_map.shape[-1] / size[0]  # pixels to cells of the map
-        scored = self.predictor.step(scored_map, learn=self.config.learn, camera_shift=shift)
+        scored = self.predictor.step(features if attended is None else attended, learn=self.config.learn)
         if scored is None:
             return PerceptionResult(self.frame, features, None, None, None, None, None)
         width, height = size

@@ -36,18 +36,6 @@ class PredictorConfig:
     residual: bool = False
 
 
-def shifted_columns(feature_map: torch.Tensor, cells: float) -> torch.Tensor:
-    """`feature_map` (C x H x W) moved right by `cells` (a fraction too: linear between columns),
-    the columns that come into view repeating the edge's."""
-    width = feature_map.shape[-1]
-    source = torch.arange(width, dtype=torch.float32) - cells  # where each column comes from
-    left = torch.floor(source)
-    weight = (source - left).to(feature_map.dtype)
-    low = left.long().clamp(0, width - 1)
-    high = (left.long() + 1).clamp(0, width - 1)
-    return feature_map[..., low] * (1 - weight) + feature_map[..., high] * weight
-
-
 class CellLSTM(torch.nn.Module):
     """One LSTM cell shared by every grid location, plus a linear read-out."""
 
@@ -91,21 +79,15 @@ class EventPredictor:
         #: The latest (input, LSTM state, target) training example, for an off-path learner.
         self.last_example: Example | None = None
 
-    def step(self, features: torch.Tensor, learn: bool = True,
-             camera_shift: float = 0.0) -> PredictionStep | None:
+    def step(self, features: torch.Tensor, learn: bool = True) -> PredictionStep | None:
         """Score the previous prediction against `features` (C x H x W), learn from it, and
-        predict the next frame. None for the very first frame (nothing was predicted yet).
-        `camera_shift`: by how many cells the camera's own turn since the previous frame moved
-        the scene across the map (right positive); the prediction is moved with it before it is
-        scored, so a turn the agent made itself is not an error (an efference copy)."""
+        predict the next frame. None for the very first frame (nothing was predicted yet)."""
         features = features.detach().clone()  # the encoder's output is an inference-mode tensor
         result = None
         if self._pending is not None:
             previous, state = self._pending
             with self.lock, torch.set_grad_enabled(learn):
                 prediction, new_state = self.model(previous, state)
-                if camera_shift:
-                    prediction = shifted_columns(prediction, camera_shift)
                 squared = (prediction - features) ** 2
                 loss = squared.sum()
                 if learn:

@@ -6,7 +6,7 @@ import argparse
 import threading
 from pathlib import Path
 
-from ease_cli.options import STEERING, BusOptions, UsageError, add_steer_option
+from ease_cli.options import STEERING, BusOptions, UsageError, add_steer_option, check_head_option
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -36,15 +36,18 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     from ease_agent.checkpoint import CheckpointError
     from ease_agent.control.command_filter import CommandFilterConfig
     from ease_agent.control.controller import ControllerConfig
+    from ease_agent.control.head import HeadConfig
     from ease_agent.perception.onnx_encoder import EncoderBackendError
     from ease_agent.runtime.agent import AgentConfig, EaseAgent
     from firmware_bridge.bus.node import Node
 
     if args.stale_frame_s <= 0:
         raise UsageError("--stale-frame-s must be positive")
+    check_head_option(args)
+    controller = ControllerConfig(search_when_lost=args.search, steer=args.steer,
+                                  head=HeadConfig() if args.head else None)
     config = AgentConfig(checkpoint=args.checkpoint, rerun=args.rerun, privacy=not args.no_privacy,
-                         learn_online=args.learn_online,
-                         controller=ControllerConfig(search_when_lost=args.search, steer=args.steer),
+                         learn_online=args.learn_online, controller=controller,
                          command_filter=CommandFilterConfig(stale_frame_s=args.stale_frame_s),
                          threads=args.threads, encoder_backend=args.encoder_backend)
     stop = threading.Event()
@@ -53,8 +56,9 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
             agent = EaseAgent(node, config)
         except (CheckpointError, EncoderBackendError) as exc:
             raise UsageError(str(exc)) from None
+        head = ", moving the camera head" if args.head else ""
         print(f"ready: ease agent on {bus.robot} with {args.checkpoint.name}, steering by "
-              f"{STEERING[args.steer]}; Ctrl-C stops", flush=True)
+              f"{STEERING[args.steer]}{head}; Ctrl-C stops", flush=True)
         try:
             agent.run(stop, args.duration)
         except KeyboardInterrupt:

@@ -14,7 +14,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ease_cli import children
-from ease_cli.options import BusOptions, UsageError, add_scenario_options, add_steer_option, scenario_of
+from ease_cli.options import (
+    BusOptions,
+    UsageError,
+    add_scenario_options,
+    add_steer_option,
+    check_head_option,
+    scenario_of,
+)
 
 if TYPE_CHECKING:
     from ease_agent.evaluation.session import SessionObserver
@@ -60,6 +67,7 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
                          "docs/deployment.md)")
     if args.duration <= 0:
         raise UsageError("--duration must be positive")
+    check_head_option(args)
     if not args.checkpoint.is_file():
         raise UsageError(f"checkpoint {args.checkpoint} does not exist; train one with `ease train`")
     out = args.out or Path("runs") / datetime.datetime.now().strftime("sim-%Y%m%d-%H%M%S")
@@ -95,12 +103,13 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
                 agent_command += ["--threads", str(args.threads)]
             if args.no_privacy:
                 agent_command.append("--no-privacy")
-            agent_command += ["--steer", args.steer]
+            agent_command += ["--steer", args.steer] + (["--head"] if args.head else [])
             agent = children.spawn("agent", agent_command)
             started.append(agent)
             agent.wait_ready(START_TIMEOUT_S, "the agent")
             name = getattr(scenario, "name", scenario)
             steering = "its focus point" if args.steer == "focus" else "its policy"
+            steering += ", moving the camera head" if args.head else ""
             say(f"ease sim: twin and agent running in {name} (seed {args.seed}) for {args.duration:g} s"
                 f", steering by {steering}")
             began = time.monotonic()

@@ -1,0 +1,57 @@
+"""The camera head in the twin: a pan command turns the camera (and the bearing the reward reads)
+and not the base; the EASE agent with the head looks after a person who walks off to its side."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from ease_agent import checkpoint
+from ease_agent.control.controller import ControllerConfig, EaseController
+from ease_agent.control.head import HeadConfig
+from ease_agent.control.primitives import INDEX
+from ease_agent.evaluation.episodes import ControllerPolicy, run_episode
+from ease_agent.evaluation.policies import checkpoint_of
+from sim_twin.env import EaseTrackEnv
+
+
+def test_a_pan_command_turns_the_camera_and_not_the_base() -> None:
+    env = EaseTrackEnv("room", target_bearing=0.3, target_actions=("stop",))
+    try:
+        _, start = env.reset(seed=3)
+        env.point_head(0.3)
+        for _ in range(15):
+            _, _, _, _, info = env.step(INDEX["stop"])
+    finally:
+        env.close()
+    assert info["bearing"] == pytest.approx(start["bearing"] - 0.3, abs=0.02)  # now faces the person
+    assert info["robot"][2] == pytest.approx(start["robot"][2], abs=0.01)  # the base did not turn
+    assert abs(info["bearing"]) < abs(start["bearing"])
+
+
+@pytest.mark.timeout(300)
+def test_the_agent_with_a_head_looks_after_a_person_walking_off_to_its_side() -> None:
+    """Room seed 11, the person walks left from straight ahead: the head jumps left at least
+    once and the person stays in view."""
+    model = checkpoint.load(checkpoint_of("ease_focus_pid"), threads=1, backend="onnxruntime")
+    controller = EaseController(model, ControllerConfig(steer="focus", head=HeadConfig()))
+    policy = ControllerPolicy("ease_focus_pid (head)", controller)
+    env = EaseTrackEnv("room", max_steps=240, target_bearing=0.0, target_heading=math.pi / 2,
+                       target_actions=("walk",))
+    pans = []
+    act = policy.act
+
+    def act_and_note(frame, info):  # type: ignore[no-untyped-def]
+        action = act(frame, info)
+        pans.append(policy.pan)
+        return action
+
+    policy.act = act_and_note  # type: ignore[method-assign]
+    try:
+        trace = run_episode(policy, env, seed=11)
+    finally:
+        env.close()
+    assert controller.head is not None and controller.head.saccades >= 1
+    assert max(pans) > 0.1, max(pans)  # it looked left, where the person went
+    assert trace.in_view_share >= 0.8, trace.in_view_share

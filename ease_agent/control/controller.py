@@ -88,6 +88,7 @@ class EaseController:
         self._held, self._frames = INDEX["stop"], 0
         self._smoothed: torch.Tensor | None = None
         self.head = HeadController(self.config.head) if self.config.head is not None else None
+        self._assumed_turn = 0.0  # the base's turn (rad) the head's reflex took for the coming frame
 
     def reset(self) -> None:
         """A new episode: forget the sequence, keep what was learnt."""
@@ -130,13 +131,20 @@ class EaseController:
             return None
         assert self.target is not None
         saccades = self.head.saccades
-        base_turn = self.primitives[action].angular * self.config.target_filter.dt
+        base_turn = self._assumed_turn = self.primitives[action].angular * self.config.target_filter.dt
         turned = self.head.step(self.target.point[0] if self.target.started else None, width, base_turn)
         if turned:
             self.target.camera_panned(lambda x: column_after_pan(x, width, turned))
         if self.head.saccades != saccades:
             self._smoothed = None
         return self.head.pan
+
+    def base_commanded(self, angular: float) -> None:
+        """The base was sent `angular` (rad/s) for the coming frame instead of the decision's
+        primitive's (the live command filter ramps and holds): the head's reflex turns against
+        what the base will do. Without a head, nothing."""
+        if self.head is not None:
+            self.head.base_turned(self._assumed_turn, angular * self.config.target_filter.dt)
 
     def _focus_of(self, result: PerceptionResult, width: int, height: int) -> Attention | None:
         """The focus measurement the Kalman filter takes: perception's own attention, or one

@@ -98,6 +98,14 @@ class HeadController:
         turned, self.pan = pan - self.pan + base_turn, pan
         return turned
 
+    def base_turned(self, assumed: float, actual: float) -> None:
+        """The base turns `actual` (rad) in the coming frame where `step` was told `assumed` (the
+        command filter's limits on the live robot, a hold): the reflex turns against the real turn."""
+        if not self.config.stabilise or actual == assumed:
+            return
+        low, high = self.config.pan_limits_rad
+        self.pan = max(low, min(high, self.pan + assumed - actual))
+
     def base_bearing(self, x: float, width: int) -> float:
         """The focus's bearing from the base's heading: the head's pan plus its bearing in the image."""
         return self.pan + bearing_of(x, width)

@@ -20,7 +20,12 @@ import numpy as np
 import torch
 
 from ease_agent import COMMAND_SOURCE, checkpoint
-from ease_agent.control.command_filter import CommandFilter, CommandFilterConfig, FilterInputs
+from ease_agent.control.command_filter import (
+    CommandFilter,
+    CommandFilterConfig,
+    FilteredCommand,
+    FilterInputs,
+)
 from ease_agent.control.controller import ControllerConfig, EaseController
 from ease_agent.models import DEFAULT_CHECKPOINT
 from ease_agent.perception.pipeline import PerceptionResult
@@ -87,7 +92,8 @@ class EaseAgent:
         self.nodes = node.watch_nodes()
         self.commands = node.publisher(Topic.BASE_CMD_VEL)
         # The camera head, where the controller turns it (ControllerConfig.head).
-        self.head = node.publisher(Topic.PAN_TILT_COMMAND) if config.controller.head is not None else None
+        self.head_commands = (node.publisher(Topic.PAN_TILT_COMMAND)
+                              if config.controller.head is not None else None)
         self.status = node.publisher(Topic.AGENT_STATUS)
         self.results = PerceptionPublisher(node)
         self.rerun: OffPathWorker[tuple[PerceptionResult, np.ndarray, int, float | None]] | None = None
@@ -144,25 +150,28 @@ class EaseAgent:
         self.counters.searches += decision.searching
         self.inputs.last_frame_at = now
         self.action = decision.primitive.name
-        self._command(decision.primitive.linear, decision.primitive.angular, now)
-        self._point_head(decision.pan)
+        sent = self._command(decision.primitive.linear, decision.primitive.angular, now)
+        self.controller.base_commanded(sent.angular)
+        self._point_head()
         self.counters.latencies_ms.append((time.time_ns() - frame.header.stamp_ns) / 1e6)
         self.counters.processed += 1
         self._after_command(decision.perception, image, frame)
 
-    def _command(self, linear: float, angular: float, now: float) -> None:
+    def _command(self, linear: float, angular: float, now: float) -> FilteredCommand:
         command = self.command_filter.apply(linear, angular, self.inputs, now, self.config.tick_s)
         self.commands.publish(VelocityCommand(linear_x=command.linear, angular_z=command.angular,
                                               source=COMMAND_SOURCE))
         self.holding_reason = ", ".join(r for r in command.reasons if r in STOP_REASONS)
+        return command
 
-    def _point_head(self, pan: float | None) -> None:
-        """The head's pan, after the base's command; none while the agent holds the base (an
-        emergency stop, stale frames...): the robot then makes no motion of its own."""
-        head = self.config.controller.head
-        if self.head is None or head is None or pan is None or self.holding_reason:
+    def _point_head(self) -> None:
+        """The head's pan, after the base's command (its reflex turning against the turn the
+        base was sent); none while the agent holds the base (an emergency stop, stale
+        frames...): the robot then makes no motion of its own."""
+        head = self.controller.head
+        if self.head_commands is None or head is None or self.holding_reason:
             return
-        self.head.publish(PanTiltCommand(pan=pan, tilt=head.tilt_rad))
+        self.head_commands.publish(PanTiltCommand(pan=head.pan, tilt=head.config.tilt_rad))
 
     def _after_command(self, result: PerceptionResult, image: np.ndarray, frame: RawImage) -> None:
         """Everything that may wait until the command is out."""

@@ -77,3 +77,20 @@ def test_the_track_moves_with_the_camera() -> None:
         target.update((60.0, 112.0), alpha)
     target.camera_panned(lambda x: column_after_pan(x, WIDTH, bearing_of(60.0, WIDTH)))
     assert target.point[0] == pytest.approx(WIDTH / 2, abs=1.0)
+
+
+def test_the_reflex_turns_against_the_turn_the_base_is_really_sent() -> None:
+    """Live, the command filter ramps a turn and holds the base under an emergency stop: told
+    afterwards, the head turns against what the base will do, not what was decided."""
+    head = HeadController(HeadConfig(pan_limits_rad=(-0.6, 0.6)))
+    decided = math.radians(30) / 30
+    head.step(WIDTH / 2, WIDTH, decided)
+    assert head.pan == pytest.approx(-decided)
+    head.base_turned(decided, 0.0)  # held: the base does not turn at all
+    assert head.pan == pytest.approx(0.0)
+    head.step(WIDTH / 2, WIDTH, decided)
+    head.base_turned(decided, decided / 3)  # ramping up
+    assert head.pan == pytest.approx(-decided / 3)
+    unsteady = HeadController(HeadConfig(stabilise=False))
+    unsteady.base_turned(decided, 0.0)
+    assert unsteady.pan == 0.0

@@ -55,3 +55,28 @@ def test_the_agent_with_a_head_looks_after_a_person_walking_off_to_its_side() ->
     assert controller.head is not None and controller.head.saccades >= 1
     assert max(pans) > 0.1, max(pans)  # it looked left, where the person went
     assert trace.in_view_share >= 0.8, trace.in_view_share
+
+
+def test_the_controller_tells_the_head_the_turn_the_base_was_really_sent() -> None:
+    """What the live agent does after the command filter: a held base (0 rad/s) undoes the
+    reflex's counter-turn for the frame."""
+    model = checkpoint.load(checkpoint_of("ease_focus_pid"), threads=1, backend="onnxruntime")
+    controller = EaseController(model, ControllerConfig(steer="focus", head=HeadConfig()))
+    env = EaseTrackEnv("room", target_bearing=0.35, target_actions=("stop",))  # off to the left
+    try:
+        frame, _ = env.reset(seed=3)
+        turning = None
+        for _ in range(60):
+            decision = controller.decide(frame)
+            if decision.primitive.angular != 0.0 and controller.head is not None and controller.head.looking:
+                turning = decision
+                break
+            frame, *_ = env.step(decision.action)
+    finally:
+        env.close()
+    assert turning is not None, "the agent never turned towards the person"
+    assert controller.head is not None
+    reflex = -turning.primitive.angular * controller.config.target_filter.dt
+    before = controller.head.pan
+    controller.base_commanded(0.0)
+    assert controller.head.pan == pytest.approx(before - reflex)

@@ -73,13 +73,11 @@ def stop_within(deadline_s: float) -> None:
     """A stop has begun: if this process has not ended `deadline_s` s from now, print every
     thread's stack to stderr and exit with status 1. Safe to call more than once (the first
     deadline stands)."""
-    global _deadline_armed
-    with _deadline_lock:
-        if _deadline_armed:
-            return
-        _deadline_armed = True
+    # Not a blocking lock: a second signal's handler can run on the main thread inside the
+    # first's, and would wait for itself.
+    if not _deadline_once.acquire(blocking=False):
+        return
     faulthandler.dump_traceback_later(deadline_s, exit=True)
 
 
-_deadline_lock = threading.Lock()
-_deadline_armed = False
+_deadline_once = threading.Lock()  # taken by the first stop_within, never released

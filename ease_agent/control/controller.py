@@ -89,6 +89,7 @@ class EaseController:
         self._smoothed: torch.Tensor | None = None
         self.head = HeadController(self.config.head) if self.config.head is not None else None
         self._assumed_turn = 0.0  # the base's turn (rad) the head's reflex took for the coming frame
+        self._head_turn = (0.0, 0)  # the camera's turn the last decision moved the track by, and the width
 
     def reset(self) -> None:
         """A new episode: forget the sequence, keep what was learnt."""
@@ -97,6 +98,7 @@ class EaseController:
         self._held, self._frames = INDEX["stop"], 0
         self.steering.reset()
         self._smoothed = None
+        self._assumed_turn, self._head_turn = 0.0, (0.0, 0)
         if self.head is not None:
             self.head.reset()
         if self.target is not None:
@@ -109,7 +111,12 @@ class EaseController:
             self.target = TargetFilter(width, height, self.config.target_filter)
         focus = self._focus_of(result, width, height)
         if self.head is not None and not self.head.looking:
-            focus = None  # the head is jumping: what the error map attends now is the jump's
+            # The head is jumping: what the error map attends now is the jump's. The frames'
+            # average goes on taking these maps (it was dropped when the jump was decided), so
+            # the first focus after the jump still comes from a map the jump's diffuse error
+            # dominates, which is seldom focused: restarting the average from the first
+            # settled frame instead measured worse (docs/control.md, "The camera head").
+            focus = None
         self.target.update(focus.point if focus else None, focus.alpha if focus else None)
         if self.config.steer == "focus":
             self._held = self._towards_focus(width, height, bumper)
@@ -125,8 +132,8 @@ class EaseController:
 
     def _point_head(self, action: int, width: int) -> float | None:
         """The head's pan for the coming frame (None without a head), the track moved to where
-        the camera's turn in the world will show it, the averaged error map dropped after a jump
-        (it averaged another view)."""
+        the camera's turn in the world will show it, the frames' averaged error map dropped when
+        a jump begins (it averaged another view)."""
         if self.head is None:
             return None
         assert self.target is not None
@@ -137,14 +144,25 @@ class EaseController:
             self.target.camera_panned(lambda x: column_after_pan(x, width, turned))
         if self.head.saccades != saccades:
             self._smoothed = None
+        self._head_turn = (turned, width)
         return self.head.pan
 
-    def base_commanded(self, angular: float) -> None:
+    def base_commanded(self, angular: float, head_moves: bool = True) -> None:
         """The base was sent `angular` (rad/s) for the coming frame instead of the decision's
         primitive's (the live command filter ramps and holds): the head's reflex turns against
-        what the base will do. Without a head, nothing."""
-        if self.head is not None:
+        what the base will do. `head_moves` False: the head's command is not sent either (the
+        agent holds the robot), so the decision's head step is undone, and the track's move with
+        it. Without a head, nothing."""
+        if self.head is None or self.target is None:
+            return
+        if head_moves:
             self.head.base_turned(self._assumed_turn, angular * self.config.target_filter.dt)
+            return
+        self.head.undo()
+        turned, width = self._head_turn
+        if turned:
+            self.target.camera_panned(lambda x: column_after_pan(x, width, -turned))
+        self._head_turn = (0.0, width)
 
     def _focus_of(self, result: PerceptionResult, width: int, height: int) -> Attention | None:
         """The focus measurement the Kalman filter takes: perception's own attention, or one

@@ -66,6 +66,7 @@ class HeadController:
         self.pan = 0.0
         self.blind = 0  # frames still to go without a focus measurement (a jump under way)
         self.saccades = 0
+        self._before = (0.0, 0, 0)  # pan, blind, saccades before the last step, for `undo`
 
     def reset(self) -> None:
         self.pan, self.blind, self.saccades = 0.0, 0, 0
@@ -81,6 +82,7 @@ class HeadController:
         positive). Returns how far the camera turns in the world by it (rad, left positive):
         the jump, if there is one; the base's turn, as far as the pan range cannot take it."""
         c = self.config
+        self._before = (self.pan, self.blind, self.saccades)
         was_blind = self.blind > 0
         self.blind = max(0, self.blind - 1)
         held = self.pan - base_turn if c.stabilise else self.pan
@@ -97,6 +99,10 @@ class HeadController:
             self.blind = math.ceil(executed / (c.servo_rate_rad_s * c.dt)) + c.settle_frames
         turned, self.pan = pan - self.pan + base_turn, pan
         return turned
+
+    def undo(self) -> None:
+        """The last step's command was not sent (the agent held the robot): as if it never was."""
+        self.pan, self.blind, self.saccades = self._before
 
     def base_turned(self, assumed: float, actual: float) -> None:
         """The base turns `actual` (rad) in the coming frame where `step` was told `assumed` (the

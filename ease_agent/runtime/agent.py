@@ -151,7 +151,7 @@ class EaseAgent:
         self.inputs.last_frame_at = now
         self.action = decision.primitive.name
         sent = self._command(decision.primitive.linear, decision.primitive.angular, now)
-        self.controller.base_commanded(sent.angular)
+        self.controller.base_commanded(sent.angular, head_moves=not self.holding_reason)
         self._point_head()
         self.counters.latencies_ms.append((time.time_ns() - frame.header.stamp_ns) / 1e6)
         self.counters.processed += 1

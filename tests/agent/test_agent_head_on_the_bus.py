@@ -34,7 +34,9 @@ def test_the_agent_turns_the_twins_head_after_a_person(spawn, profile) -> None:
         # Under an emergency stop the head holds still too: no pan command at all.
         publish_for(node.publisher(Topic.SAFETY_ESTOP), EmergencyStop(engaged=True, source="test"), 1.0)
         collect(heads, 0.3)  # what was decided before the stop arrived
+        collect(status, 0.1)
         held = collect(heads, 1.5)
+        during = collect(status, 2.5)  # still under the latched stop: statuses each second
     assert commands, agent.stderr_text()[-2000:]
     assert max(c.pan for c in commands) > 0.1  # it looked left, where the person went
     assert all(c.tilt == 0.0 for c in commands)  # level
@@ -44,6 +46,7 @@ def test_the_agent_turns_the_twins_head_after_a_person(spawn, profile) -> None:
     assert math.isclose(pan, commands[-1].pan, abs_tol=0.1)  # the twin's head went where it was told
     assert sum(t.target_in_view for t in seen) / len(seen) >= 0.8
     assert held == []
+    assert during and during[-1].frames_processed > during[0].frames_processed  # still deciding
 
 
 def test_head_needs_the_focus_steering(spawn) -> None:

@@ -91,6 +91,12 @@ def test_the_reflex_turns_against_the_turn_the_base_is_really_sent() -> None:
     head.step(WIDTH / 2, WIDTH, decided)
     head.base_turned(decided, decided / 3)  # ramping up
     assert head.pan == pytest.approx(-decided / 3)
+    # Not sent at all (the agent holds the robot): the step, a jump included, is undone.
+    before = (head.pan, head.blind, head.saccades)
+    head.step(20.0, WIDTH, decided)
+    assert head.saccades == before[2] + 1
+    head.undo()
+    assert (head.pan, head.blind, head.saccades) == before
     unsteady = HeadController(HeadConfig(stabilise=False))
     unsteady.base_turned(decided, 0.0)
     assert unsteady.pan == 0.0

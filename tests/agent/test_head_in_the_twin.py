@@ -9,11 +9,13 @@ import pytest
 
 from ease_agent import checkpoint
 from ease_agent.control.controller import ControllerConfig, EaseController
-from ease_agent.control.head import HeadConfig
+from ease_agent.control.head import HeadConfig, column_after_pan
 from ease_agent.control.primitives import INDEX
 from ease_agent.evaluation.episodes import ControllerPolicy, run_episode
 from ease_agent.evaluation.policies import checkpoint_of
 from sim_twin.env import EaseTrackEnv
+
+WIDTH = 224
 
 
 def test_a_pan_command_turns_the_camera_and_not_the_base() -> None:
@@ -58,25 +60,37 @@ def test_the_agent_with_a_head_looks_after_a_person_walking_off_to_its_side() ->
 
 
 def test_the_controller_tells_the_head_the_turn_the_base_was_really_sent() -> None:
-    """What the live agent does after the command filter: a held base (0 rad/s) undoes the
-    reflex's counter-turn for the frame."""
+    """What the live agent does after the command filter: a base sent no turn undoes the
+    reflex's counter-turn for the frame; a robot held altogether undoes the head's whole step,
+    a jump and the track's move with it included."""
     model = checkpoint.load(checkpoint_of("ease_focus_pid"), threads=1, backend="onnxruntime")
     controller = EaseController(model, ControllerConfig(steer="focus", head=HeadConfig()))
     env = EaseTrackEnv("room", target_bearing=0.35, target_actions=("stop",))  # off to the left
     try:
         frame, _ = env.reset(seed=3)
-        turning = None
-        for _ in range(60):
+        turning = jumped = None
+        for _ in range(90):
+            pan = controller.head.pan if controller.head is not None else 0.0
+            saccades = controller.head.saccades if controller.head is not None else 0
             decision = controller.decide(frame)
-            if decision.primitive.angular != 0.0 and controller.head is not None and controller.head.looking:
-                turning = decision
+            head, target = controller.head, controller.target
+            assert head is not None and target is not None
+            base_turn = decision.primitive.angular * controller.config.target_filter.dt
+            if turning is None and base_turn != 0.0 and head.looking:
+                turning, decided = decision, head.pan
+                controller.base_commanded(0.0)
+                assert head.pan == pytest.approx(decided + base_turn)
+            elif jumped is None and head.saccades > saccades:
+                jumped, shown = decision, target.point[0]
+                turned = head.pan - pan + base_turn  # the camera's turn the track was moved by
+                controller.base_commanded(0.0, head_moves=False)
+                assert (head.pan, head.saccades) == (pan, saccades)
+                assert column_after_pan(target.point[0], WIDTH, turned) == pytest.approx(shown)
+            if turning is not None and jumped is not None:
                 break
             frame, *_ = env.step(decision.action)
+            env.point_head(head.pan)
     finally:
         env.close()
     assert turning is not None, "the agent never turned towards the person"
-    assert controller.head is not None
-    reflex = -turning.primitive.angular * controller.config.target_filter.dt
-    before = controller.head.pan
-    controller.base_commanded(0.0)
-    assert controller.head.pan == pytest.approx(before - reflex)
+    assert jumped is not None, "the head never jumped"

@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 from processes import alive
@@ -25,12 +26,15 @@ def start(*args: str, **kwargs: object) -> subprocess.Popen[str]:
 
 
 def test_a_stuck_stop_ends_the_process_with_its_stacks() -> None:
+    started = time.monotonic()
     stuck = start("stuck", stderr=subprocess.PIPE)
     try:
         _, errors = stuck.communicate(timeout=60)
     finally:
         stuck.kill()
     assert stuck.returncode == 1, errors
+    # The first deadline (1 s) stood, not the second request's 60 s (a generous bound: start-up).
+    assert time.monotonic() - started < 30
     assert "shutting_down_the_device" in errors  # the stack says where it was stuck
 
 

@@ -88,8 +88,6 @@ class EaseController:
         self._held, self._frames = INDEX["stop"], 0
         self._smoothed: torch.Tensor | None = None
         self.head = HeadController(self.config.head) if self.config.head is not None else None
-        self._assumed_turn = 0.0  # the base's turn (rad) the head's reflex took for the coming frame
-        self._head_turn = (0.0, 0)  # the camera's turn the last decision moved the track by, and the width
 
     def reset(self) -> None:
         """A new episode: forget the sequence, keep what was learnt."""
@@ -98,7 +96,6 @@ class EaseController:
         self._held, self._frames = INDEX["stop"], 0
         self.steering.reset()
         self._smoothed = None
-        self._assumed_turn, self._head_turn = 0.0, (0.0, 0)
         if self.head is not None:
             self.head.reset()
         if self.target is not None:
@@ -138,13 +135,12 @@ class EaseController:
             return None
         assert self.target is not None
         saccades = self.head.saccades
-        base_turn = self._assumed_turn = self.primitives[action].angular * self.config.target_filter.dt
+        base_turn = self.primitives[action].angular * self.config.target_filter.dt
         turned = self.head.step(self.target.point[0] if self.target.started else None, width, base_turn)
         if turned:
             self.target.camera_panned(lambda x: column_after_pan(x, width, turned))
         if self.head.saccades != saccades:
             self._smoothed = None
-        self._head_turn = (turned, width)
         return self.head.pan
 
     def base_commanded(self, angular: float, head_moves: bool = True) -> None:
@@ -156,13 +152,12 @@ class EaseController:
         if self.head is None or self.target is None:
             return
         if head_moves:
-            self.head.base_turned(self._assumed_turn, angular * self.config.target_filter.dt)
+            self.head.base_turned(angular * self.config.target_filter.dt)
             return
+        turned, width = self.head.turned, self.target.width
         self.head.undo()
-        turned, width = self._head_turn
         if turned:
             self.target.camera_panned(lambda x: column_after_pan(x, width, -turned))
-        self._head_turn = (0.0, width)
 
     def _focus_of(self, result: PerceptionResult, width: int, height: int) -> Attention | None:
         """The focus measurement the Kalman filter takes: perception's own attention, or one

@@ -66,10 +66,18 @@ class HeadController:
         self.pan = 0.0
         self.blind = 0  # frames still to go without a focus measurement (a jump under way)
         self.saccades = 0
+        #: How far the last step turns the camera in the world (rad, left positive).
+        self.turned = 0.0
+        self._base_turn = 0.0  # the base's turn the last step's reflex took
         self._before = (0.0, 0, 0)  # pan, blind, saccades before the last step, for `undo`
 
     def reset(self) -> None:
-        self.pan, self.blind, self.saccades = 0.0, 0, 0
+        self.pan, self.blind, self.saccades, self.turned, self._base_turn = 0.0, 0, 0, 0.0, 0.0
+        self._before = (0.0, 0, 0)
+
+    def _within_limits(self, pan: float) -> float:
+        low, high = self.config.pan_limits_rad
+        return max(low, min(high, pan))
 
     @property
     def looking(self) -> bool:
@@ -82,7 +90,7 @@ class HeadController:
         positive). Returns how far the camera turns in the world by it (rad, left positive):
         the jump, if there is one; the base's turn, as far as the pan range cannot take it."""
         c = self.config
-        self._before = (self.pan, self.blind, self.saccades)
+        self._before, self._base_turn = (self.pan, self.blind, self.saccades), base_turn
         was_blind = self.blind > 0
         self.blind = max(0, self.blind - 1)
         held = self.pan - base_turn if c.stabilise else self.pan
@@ -91,26 +99,26 @@ class HeadController:
             bearing = bearing_of(track_x, width)
             if abs(bearing) > c.saccade_above_rad:
                 jump = bearing
-        low, high = c.pan_limits_rad
-        pan = max(low, min(high, held + jump))
-        executed = abs(pan - max(low, min(high, held)))
+        pan = self._within_limits(held + jump)
+        executed = abs(pan - self._within_limits(held))
         if jump and executed > 1e-3:
             self.saccades += 1
             self.blind = math.ceil(executed / (c.servo_rate_rad_s * c.dt)) + c.settle_frames
-        turned, self.pan = pan - self.pan + base_turn, pan
-        return turned
+        self.turned, self.pan = pan - self.pan + base_turn, pan
+        return self.turned
 
     def undo(self) -> None:
         """The last step's command was not sent (the agent held the robot): as if it never was."""
         self.pan, self.blind, self.saccades = self._before
+        self.turned = 0.0
 
-    def base_turned(self, assumed: float, actual: float) -> None:
-        """The base turns `actual` (rad) in the coming frame where `step` was told `assumed` (the
-        command filter's limits on the live robot, a hold): the reflex turns against the real turn."""
-        if not self.config.stabilise or actual == assumed:
+    def base_turned(self, actual: float) -> None:
+        """The base turns `actual` (rad) in the coming frame, not what the last step was told (the
+        command filter's limits on the live robot): the reflex turns against the real turn."""
+        if not self.config.stabilise or actual == self._base_turn:
             return
-        low, high = self.config.pan_limits_rad
-        self.pan = max(low, min(high, self.pan + assumed - actual))
+        self.pan = self._within_limits(self.pan + self._base_turn - actual)
+        self._base_turn = actual
 
     def base_bearing(self, x: float, width: int) -> float:
         """The focus's bearing from the base's heading: the head's pan plus its bearing in the image."""

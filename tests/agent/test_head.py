@@ -86,10 +86,10 @@ def test_the_reflex_turns_against_the_turn_the_base_is_really_sent() -> None:
     decided = math.radians(30) / 30
     head.step(WIDTH / 2, WIDTH, decided)
     assert head.pan == pytest.approx(-decided)
-    head.base_turned(decided, 0.0)  # held: the base does not turn at all
+    head.base_turned(0.0)  # the base is sent no turn at all
     assert head.pan == pytest.approx(0.0)
     head.step(WIDTH / 2, WIDTH, decided)
-    head.base_turned(decided, decided / 3)  # ramping up
+    head.base_turned(decided / 3)  # ramping up
     assert head.pan == pytest.approx(-decided / 3)
     # Not sent at all (the agent holds the robot): the step, a jump included, is undone.
     before = (head.pan, head.blind, head.saccades)
@@ -98,5 +98,6 @@ def test_the_reflex_turns_against_the_turn_the_base_is_really_sent() -> None:
     head.undo()
     assert (head.pan, head.blind, head.saccades) == before
     unsteady = HeadController(HeadConfig(stabilise=False))
-    unsteady.base_turned(decided, 0.0)
+    unsteady.step(WIDTH / 2, WIDTH, decided)
+    unsteady.base_turned(0.0)
     assert unsteady.pan == 0.0

@@ -67,9 +67,15 @@ class EaseTrackEnv(gym.Env):
         return self._frame, self._info()
 
     def step(self, action: int):  # type: ignore[override]
-        assert self.world is not None, "call reset() first"
         primitive = self.primitives[int(action)]
-        self.world.robot.set_wheel_speeds(*velocity_to_wheels(primitive.linear, primitive.angular))
+        return self.step_velocity(primitive.linear, primitive.angular)
+
+    def step_velocity(self, linear: float, angular: float):  # type: ignore[no-untyped-def]
+        """One frame with the base driven at (linear m/s, angular rad/s) instead of a primitive:
+        for a harness that puts a command path (filter, latency, ramps) between the policy and
+        the wheels. Returns what `step` does."""
+        assert self.world is not None, "call reset() first"
+        self.world.robot.set_wheel_speeds(*velocity_to_wheels(linear, angular))
         self.world.step(FRAME_S)
         self._frame = self._observe()
         info = self._info()

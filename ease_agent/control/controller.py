@@ -72,6 +72,8 @@ class Decision:
     perception: PerceptionResult
     searching: bool  # the search overrode the policy
     pan: float | None = None  # the head's pan to command (rad, left positive); None: no head
+    #: The focus point the target filter was given this frame (pixels, x y); None: none measured.
+    focus: tuple[float, float] | None = None
 
 
 class EaseController:
@@ -125,7 +127,8 @@ class EaseController:
         if searching:
             action = INDEX["turn_left"] if self.target.point[0] < width / 2 else INDEX["turn_right"]
         pan = self._point_head(action, width)
-        return Decision(action, self.primitives[action], result, searching, pan)
+        return Decision(action, self.primitives[action], result, searching, pan,
+                        focus.point if focus else None)
 
     def _point_head(self, action: int, width: int) -> float | None:
         """The head's pan for the coming frame (None without a head), the track moved to where

@@ -69,9 +69,11 @@ def test_focus_steering_stands_until_it_has_a_focus_and_backs_off_a_pressed_bump
     rng = np.random.default_rng(0)
     first = controller.decide(rng.integers(0, 255, (224, 224, 3), dtype=np.uint8))
     assert first.action == INDEX["stop"]  # perception has no error map before its second frame
+    assert first.focus is None
     for _ in range(4):
         decision = controller.decide(rng.integers(0, 255, (224, 224, 3), dtype=np.uint8), bumper=True)
     assert controller.target is not None and controller.target.started
+    assert decision.focus is not None and all(0 <= v <= 224 for v in decision.focus)  # what the filter took
     assert decision.primitive.linear < 0
 
 

@@ -21,7 +21,6 @@ import statistics
 import time
 from typing import Any
 
-import gymnasium as gym
 import torch
 from common import finish
 from measure_focus_measures import default_variant, focus_policy
@@ -30,7 +29,6 @@ from ease_agent.evaluation.command_path import CommandPathConfig, LiveCommandPat
 from ease_agent.evaluation.episodes import run_episode
 from ease_agent.evaluation.tracking import SESSION_STEPS
 from sim_twin.env import EaseTrackEnv
-from sim_twin.world import TwinWorld, WorldConfig
 
 PATHS: dict[str, CommandPathConfig | None] = {
     "direct": None,
@@ -43,14 +41,7 @@ class TwinSeedEnv(EaseTrackEnv):
     """The world `ease twin --seed S` builds: the seed is the world's own, not drawn from it."""
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):  # type: ignore[override]
-        gym.Env.reset(self, seed=seed)
-        if self.world is not None:
-            self.world.close()
-        self.world = TwinWorld(WorldConfig(scenario=self.scenario_spec, seed=int(seed or 0), width=self.width,
-                                           height=self.height, **self.world_options))
-        self._steps = self._lost = 0
-        self._frame = self._observe()
-        return self._frame, self._info()
+        return super().reset(seed=seed, options={**(options or {}), "world_seed": seed or 0})
 
 
 def sessions(path: str, seeds: list[int], twin_seeds: bool, frames: int) -> list[dict[str, object]]:

@@ -56,10 +56,14 @@ class EaseTrackEnv(gym.Env):
                 "bumper": self.world.bumper()}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):  # type: ignore[override]
+        """A new episode. Its world's seed is drawn from `seed`, unless `options` names it
+        ({"world_seed": S}: the world `ease twin --seed S` builds, to score a live session's
+        own scene in lock-step)."""
         super().reset(seed=seed)
         if self.world is not None:
             self.world.close()
-        world_seed = int(self.np_random.integers(0, 2**31 - 1))
+        chosen = (options or {}).get("world_seed")
+        world_seed = int(chosen) if chosen is not None else int(self.np_random.integers(0, 2**31 - 1))
         self.world = TwinWorld(WorldConfig(scenario=self.scenario_spec, seed=world_seed, width=self.width,
                                            height=self.height, **self.world_options))
         self._steps = self._lost = 0

@@ -158,6 +158,23 @@ def test_an_episode_ends_when_the_target_is_lost() -> None:
     assert terminated and steps < 400
 
 
+def test_an_episode_can_be_the_world_ease_twin_builds_for_a_seed() -> None:
+    """`reset(options={"world_seed": S})` is `ease twin --seed S`'s world (WorldConfig(seed=S));
+    without it the episode's seed draws another."""
+    from sim_twin.env import EaseTrackEnv
+
+    env = EaseTrackEnv("room", width=32, height=32, observe=False)
+    twin = TwinWorld(WorldConfig(scenario="room", seed=7, width=32, height=32))
+    try:
+        _, named = env.reset(seed=123, options={"world_seed": 7})
+        _, drawn = env.reset(seed=7)
+        assert named["target"] == twin.truth().target
+        assert drawn["target"] != twin.truth().target
+    finally:
+        env.close()
+        twin.close()
+
+
 @pytest.mark.parametrize("name", ["city", "office"])
 def test_crowded_scenarios_build_for_any_seed(name: str) -> None:
     left_out = []

@@ -42,10 +42,9 @@ from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
 from firmware_bridge.protocols.kobuki.kinematics import WHEEL_RADIUS_M, WHEELBASE_M, velocity_to_wheels
 from sim_twin.devices import TwinDevices
-from sim_twin.world import TwinWorld, WorldConfig
+from sim_twin.world import TICK_S, TwinWorld, WorldConfig
 
 log = logging.getLogger(__name__)
-TICK_S = 0.01  # the joint-state period; everything else runs on multiples of simulated time
 
 
 @dataclass(frozen=True)

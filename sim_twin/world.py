@@ -24,6 +24,11 @@ from sim_twin.people import ActionSpan, Clothes, Person, random_script, tracking
 from sim_twin.robot_model import BODY_RADIUS, LoCoBotModel
 
 PHYSICS_HZ = 240
+#: The twin node's tick (`sim_twin.node`): the world is stepped, the base's safety ramp run and
+#: the joint states published this often; everything else runs on multiples of simulated time.
+#: Here, not in the node, so that what emulates the node's ramp (`evaluation/command_path.py`)
+#: reads it without bringing the bus.
+TICK_S = 0.01
 #: How near (centre to centre, m) a walking person comes to the robot before stepping round it:
 #: the Kobuki's radius, a person's half-width and a hand's breadth.
 PERSON_CLEARANCE = 0.6

@@ -19,10 +19,10 @@ from typing import Any
 from drivers.locobot.safety import BaseLimits, BaseSafety
 from ease_agent.control.command_filter import CommandFilter, CommandFilterConfig, FilterInputs
 from sim_twin.env import FRAME_S, EaseTrackEnv
+from sim_twin.world import TICK_S
 
-#: The base's control tick in the twin (`sim_twin.node.TICK_S`, 10 ms, not imported: the node
-#: brings the bus with it): its safety ramp runs this many times a frame.
-TICKS_PER_FRAME = round(FRAME_S / 0.01)
+#: The twin's base runs its safety ramp this many times a frame (its node's tick).
+TICKS_PER_FRAME = round(FRAME_S / TICK_S)
 
 
 @dataclass(frozen=True)

@@ -152,7 +152,9 @@ def test_a_hardware_error_is_published_as_a_fault(arm, servos) -> None:
 
 def test_shutdown_goes_to_the_sleep_pose_and_torque_off(arm, servos) -> None:
     _, _, driver = arm
-    assert driver.terminate(timeout=20) == 0
+    code = driver.terminate(timeout=20)
+    # -9: it was still running 20 s after SIGTERM (killed); its log says how far its stop got.
+    assert code == 0, f"the arm driver ended with {code}; its stderr:\n{driver.stderr_text()[-6000:]}"
     assert servos.servo(2).get("goal_position") == radians_to_ticks(-1.1)
     assert all(s.get("torque_enable") == 0 for s in servos.servos)
 

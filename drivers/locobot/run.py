@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import logging
-import signal
 import sys
 import threading
 from collections.abc import Iterator
@@ -23,6 +22,7 @@ from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.options import BusOptionsError, add_bus_options, bus_options
 from firmware_bridge.bus.profiles import ProfileError
 from firmware_bridge.parent_watch import die_with_supervisor, stop_within, watch_supervisor
+from firmware_bridge.stop_signals import call_on_stop_signals
 
 EXIT_CONFIG, EXIT_DEVICE = 2, 3
 #: A stop (the device made safe, the bus left) still going this long is stuck: the process ends
@@ -85,8 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         stop.set()
         stop_within(STOP_DEADLINE_S)
 
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: begin_stop())
+    call_on_stop_signals(begin_stop)  # not from a signal handler: Event.set takes a lock
     if supervisor is not None:  # the kernel's SIGTERM on the supervisor's death, and a backstop
         watch_supervisor(supervisor, begin_stop)
     with Node(f"{args.driver}_driver" if args.driver != "emulator" else "emulated_robot",

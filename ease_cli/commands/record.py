@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 import threading
 import time
@@ -93,6 +92,7 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         return _salvage(args)
     from firmware_bridge.bus.node import Node
     from firmware_bridge.record.recorder import RecordConfig, Recorder
+    from firmware_bridge.stop_signals import call_on_stop_signals
     from firmware_bridge.version import code_version
 
     for name in ("max_size", "max_duration", "duration"):
@@ -111,9 +111,9 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
                 "code_version": code_version(), "start_time": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
     # Ctrl-C and SIGTERM only ask the loop to stop: an exception raised in the middle of a write
     # would leave the writer half-updated and the file damaged yet finished-looking.
+    # (Set from a thread, not a signal handler: Event.set takes a lock the loop may hold.)
     stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
+    call_on_stop_signals(stop.set)
     with Node("recorder", robot=bus.robot, profile=bus.session_profile()) as node:
         recorder = Recorder(node, config, metadata)
         print(f"ready: recording {len(config.recorded_topics())} topics to {out}; Ctrl-C stops", flush=True)

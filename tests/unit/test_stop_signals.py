@@ -24,14 +24,17 @@ def start() -> subprocess.Popen[str]:
     return process
 
 
-def finish(process: subprocess.Popen[str]) -> str:
+def finish(process: subprocess.Popen[str], late_signals: bool = False) -> str:
+    """What the process printed once it ended, which it must within 20 s; with exit status 0, or
+    with `late_signals` (a storm still arriving) also killed by SIGTERM: the interpreter puts the
+    default handlers back as it exits, so a signal landing after the stop has run ends it there."""
     try:
         out, errors = process.communicate(timeout=20)
     except subprocess.TimeoutExpired:
         process.kill()
         out, errors = process.communicate()
         pytest.fail(f"still running 20 s after the signals: {out} {errors}")
-    assert process.returncode == 0, errors
+    assert process.returncode in ((0, -signal.SIGTERM) if late_signals else (0,)), errors
     return out
 
 
@@ -52,8 +55,8 @@ def test_a_storm_of_sigterms_never_hangs_it() -> None:
                 os.kill(process.pid, signal.SIGTERM)
             except ProcessLookupError:
                 break
-        out = finish(process)
-        assert out.startswith("stopped by stop-signals after "), out
+        out = finish(process, late_signals=True)
+        assert out.startswith("stopped by stop-signals after "), out  # the stop ran, whatever ended it
 
 
 def test_other_signals_reach_their_own_handler_and_do_not_stop_it() -> None:

@@ -1,7 +1,9 @@
 """Training throughput in the twin: camera frames per second with learning, for the trainer as
 `ease train` runs it (two environments, each rendering and encoding in a spawned process of its
 own, overlapping the learner) against the same trainer in lock-step (one environment in the
-learner's process: the trainer's shape before), measured in the same run; against the issue's
+learner's process: the trainer's shape before), measured in the same run; against the two
+environments stepping together rather than in turn (`TrainConfig.environment_groups` 1, the
+trainer before that); against the issue's
 30 steps/s; and against the bare environment (physics + render a frame, random actions, no
 perception or learning). Beside them: the decision period (action repeat 4, with an update every
 4 or every 16 frames) and the paper's 1024-unit LSTM-QVal, to show what each costs. The encoder
@@ -114,11 +116,23 @@ def main() -> None:
             1.0, higher_is_better=True, lock_step_stage_one=lock_step.stage_one),
     }
     if not args.quick:  # a quick run (the suite's smoke test) has the headline figures only
+        together = training_rates(stage_one, learning, environment_groups=1)
+        record["training_vs_stepped_together"] = figure(
+            shipped.learning, together.learning,
+            "frames/s with learning, the 2 environments stepping in turn (baseline: both stepping together "
+            "and waiting while the learner perceives both, the trainer before)", 1.0, higher_is_better=True,
+            stage_one=shipped.stage_one, together_stage_one=together.stage_one)
         repeat = training_rates(stage_one, learning, action_repeat=4)
         # DQN's Atari setting: a decision every 4 frames, an update every 4 decisions.
         atari = training_rates(stage_one, learning, action_repeat=4, update_every=16)
+        atari_together = training_rates(stage_one, learning, action_repeat=4, update_every=16,
+                                        environment_groups=1)
         paper = training_rates(stage_one, learning, dqn=replace(DQN, hidden=1024))
         record |= variants(shipped, repeat, atari, paper)
+        record["training_atari_vs_stepped_together"] = figure(
+            atari.learning, atari_together.learning, "frames/s with learning in DQN's Atari setting, "
+            "stepping in turn (baseline: stepping together)", None, higher_is_better=True,
+            stage_one=atari.stage_one, together_stage_one=atari_together.stage_one)
     record["training_vs_environment"] = figure(
         shipped.learning, bare, "frames/s with learning (baseline: the bare environment in one process)",
         None, higher_is_better=True)

@@ -68,6 +68,10 @@ class TrainConfig:
     #: Each environment (and its encoder) in a spawned process of its own; False: all in this
     #: one, in turn (for tests; it overlaps nothing).
     environment_processes: bool = True
+    #: The environments step in this many groups, in turn: while the learner perceives one
+    #: group's frames and decides its next actions, the other groups render and encode theirs.
+    #: 1: all step together, and all wait while the learner perceives every one of them.
+    environment_groups: int = 2
     dqn: DqnConfig = field(default_factory=DqnConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
@@ -81,6 +85,13 @@ class TrainConfig:
             raise ValueError("stage one must fit within the run: 0 <= stage_one_steps <= steps")
         if self.action_repeat < 1 or self.environments < 1 or self.update_every < 1:
             raise ValueError("action_repeat, environments and update_every must be at least 1")
+        if not 1 <= self.environment_groups:
+            raise ValueError("environment_groups must be at least 1")
+
+    @property
+    def groups(self) -> int:
+        """The environment groups that step in turn (no more than there are environments)."""
+        return min(self.environment_groups, self.environments)
 
 
 @dataclass
@@ -125,11 +136,13 @@ class Trainer:
             Stream(index, self.perception.stream(), self.learner.policy())
             for index in range(1, config.environments)]
         self.progress = Progress()
-        self.envs: gym.vector.AsyncVectorEnv | InTurnVectorEnv | None = None
+        #: One vector environment per group of streams (`TrainConfig.environment_groups`).
+        self.envs: list[gym.vector.AsyncVectorEnv | InTurnVectorEnv] = []
         self._calibrated = False
         self._episode_ids = itertools.count()
         self._frames_to_update = 0
         self._saved_at = 0
+        self._in_flight: set[int] = set()  # the groups whose step was sent and not yet taken
 
     # -- state ------------------------------------------------------------------------------
 
@@ -284,38 +297,74 @@ class Trainer:
             if self.learner.ready():
                 self.progress.last_update = self.learner.update()
 
+    def _groups(self) -> list[list[Stream]]:
+        """The streams of each environment group, in order (group g holds its environments'
+        streams; `self.envs[g]` steps them)."""
+        bounds = np.linspace(0, len(self.streams), self.config.groups + 1).round().astype(int)
+        return [self.streams[a:b] for a, b in itertools.pairwise(bounds)]
+
     def run(self, on_step: OnStep | None = None) -> Path:
         c = self.config
         if not self._calibrated:
             self.calibrate()
-        if self.envs is None:
-            self.envs = feature_envs(self.environment_spec(), c.environments, c.environment_processes)
+        groups = self._groups()
+        if not self.envs:
+            self.envs = [feature_envs(self.environment_spec(), len(streams), c.environment_processes)
+                         for streams in groups]
         first_seed = c.seed + 1000 * (self.progress.episode + 1)
-        observations, _ = self.envs.reset(seed=[first_seed + index for index in range(c.environments)])
-        for index, stream in enumerate(self.streams):
-            self._begin(stream, frames_of(observations, index)[0])
+        for envs, streams in zip(self.envs, groups, strict=True):
+            observations, _ = envs.reset(seed=[first_seed + stream.index for stream in streams])
+            for position, stream in enumerate(streams):
+                self._begin(stream, frames_of(observations, position)[0])
         started = time.monotonic() - self.progress.seconds
+        for group in range(len(groups)):
+            self._send(group, groups[group])
+        # Each group in turn: its step is waited for, perceived and decided on, and sent off
+        # again at once, so it renders and encodes while the learner takes the other groups'.
         while self.progress.step < c.steps:
-            self.envs.step_async(np.array([self._decide(stream) for stream in self.streams]))
-            self._learn()  # while the environments render and encode
-            observations, _, terminated, truncated, info = self.envs.step_wait()
-            for index, stream in enumerate(self.streams):
-                ended = bool(terminated[index]), bool(truncated[index])
-                ran = self._take(stream, frames_of(observations, index), int(info["frames"][index]),
-                                 info["rewards"][index], *ended, on_step)
-                if self.progress.step > c.stage_one_steps:
-                    self._frames_to_update += min(ran, self.progress.step - c.stage_one_steps)
+            for group, streams in enumerate(groups):
+                self._learn()  # while the environments render and encode
+                self._take_step(group, streams, on_step)
+                if self.progress.step >= c.steps:
+                    break
+                self._send(group, streams)
             self.progress.seconds = time.monotonic() - started
             if self.progress.step - self._saved_at >= c.checkpoint_every:
                 self.save()
+        self._settle()
         return self.save()
 
+    def _send(self, group: int, streams: list[Stream]) -> None:
+        """The group's next actions, decided now, to its environments (which start stepping)."""
+        self.envs[group].step_async(np.array([self._decide(stream) for stream in streams]))
+        self._in_flight.add(group)
+
+    def _take_step(self, group: int, streams: list[Stream], on_step: OnStep | None) -> None:
+        """One group's step, as its environments return it: every stream's frames perceived,
+        its decision stored, the TD updates it makes due counted."""
+        c = self.config
+        observations, _, terminated, truncated, info = self.envs[group].step_wait()
+        self._in_flight.discard(group)
+        for position, stream in enumerate(streams):
+            ended = bool(terminated[position]), bool(truncated[position])
+            ran = self._take(stream, frames_of(observations, position), int(info["frames"][position]),
+                             info["rewards"][position], *ended, on_step)
+            if self.progress.step > c.stage_one_steps:
+                self._frames_to_update += min(ran, self.progress.step - c.stage_one_steps)
+
+    def _settle(self) -> None:
+        """The run has its frames: the steps still in flight are waited for and dropped, so the
+        environments can be reset by a later `run` (their frames are past the run's end)."""
+        for group in sorted(self._in_flight):
+            self.envs[group].step_wait()
+        self._in_flight.clear()
+
     def close(self) -> None:
-        if self.envs is not None:
-            # The environment processes hold nothing worth waiting for (an interrupted run's
-            # state is in the learner): they are ended, not asked to finish a step.
-            if isinstance(self.envs, gym.vector.AsyncVectorEnv):
-                self.envs.close(terminate=True)
+        # The environment processes hold nothing worth waiting for (an interrupted run's state
+        # is in the learner): they are ended, not asked to finish a step.
+        for envs in self.envs:
+            if isinstance(envs, gym.vector.AsyncVectorEnv):
+                envs.close(terminate=True)
             else:
-                self.envs.close()
-            self.envs = None
+                envs.close()
+        self.envs, self._in_flight = [], set()

@@ -167,6 +167,39 @@ def test_two_environments_feed_one_learner_with_episodes_of_their_own(tmp_path: 
     assert torch.equal(torch.tensor(sorted(rings[0] | rings[1])), torch.arange(len(rings[0] | rings[1])))
 
 
+def test_environment_groups_in_turn_gather_what_stepping_them_together_does(tmp_path: Path) -> None:
+    """Two groups stepping in turn (one renders while the learner perceives the other's frames)
+    against both stepping together: in stage one (no TD update between the groups) the same
+    frames reach the predictor in the same order, so the replay and the episodes are the same,
+    and both stop at exactly the run's frames."""
+    runs = []
+    for groups in (1, 2):
+        trainer = Trainer(small_config(environments=2, action_repeat=1, steps=51, stage_one_steps=51,
+                                       environment_groups=groups), tmp_path / str(groups))
+        try:
+            trainer.run()
+            replay = trainer.learner.replay
+            stored = np.concatenate([np.arange(ring * replay.ring, ring * replay.ring + total)
+                                     for ring, total in enumerate(replay.totals)])
+            runs.append((trainer.progress.step, trainer.progress.episode_scores, list(replay.totals),
+                         replay.actions[stored].numpy(), replay.rewards[stored].numpy(),
+                         replay.features[stored].float().numpy()))
+        finally:
+            trainer.close()
+        assert len(trainer._groups()) == groups and not trainer._in_flight
+    together, in_turn = runs
+    assert together[0] == in_turn[0] == 51
+    assert together[1] == in_turn[1] and len(in_turn[1]) == 4  # 12-frame episodes, 2 at a time
+    for a, b in zip(together[2:], in_turn[2:], strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_environment_groups_are_at_least_one_and_no_more_than_the_environments() -> None:
+    with pytest.raises(ValueError, match="environment_groups"):
+        small_config(environment_groups=0)
+    assert small_config(environments=3, environment_groups=8).groups == 3
+
+
 def test_an_encoder_attending_its_stride_16_stage_hands_both_stages_to_the_learner(tmp_path: Path) -> None:
     """Lite0 attending its stride-16 stage: each frame's observation carries that stage's map
     beside the policy's features (as the encoder gives them), the learner's predictor learns on

@@ -5,9 +5,11 @@ whole-row changes taken out (`bands`: `ControllerConfig.focus_measure`), average
 (`smooth`: `focus_smoothing` 0.7), and both (`bands_smooth`, the default since). When the base
 starts or stops it pitches, and every horizontal edge of a wall or a desk moves a row across the
 image's whole width; in the twin's office the raw peak left the person for such bands in the
-first second (docs/control.md, "The focus measurement"). The `TRACKS` variants keep the
+first second (docs/control.md, "The focus measurement"). These and the `TRACKS` variants keep a
+lost track as it was when they were measured (not restarted). The `TRACKS` variants keep the
 default measurement and change how the Kalman track on the focus starts (only on a focus that
-persists, `confirm`) and whether a focus its gate keeps refusing takes it over (`takeover`). The
+persists, `confirm`) and whether a focus its gate keeps refusing takes it over (`takeover`);
+the `RESTARTS` variants restart a lost track on the next focus (`restart`). The
 `HEADS` variants move the camera head (`ControllerConfig.head`, docs/control.md "The camera head").
 
 60-s sessions on tuning seeds 1000-1009 (outside the headline table's 0-19); the twin's truth
@@ -21,7 +23,8 @@ variant, read from `docs/results/episodes/`) beside it.
     .venv/bin/python benchmarks/measure_focus_measures.py --headline --variants raw --workers 2
 
 Writes benchmarks/results/focus_measures-SCENARIO.json, or -headline.json with --headline
-(focus_tracks-... for the `TRACKS` variants alone, focus_head-... for the `HEADS` ones).
+(focus_tracks-... for the `TRACKS` variants alone, focus_restart-... for the `RESTARTS` ones,
+focus_head-... for the `HEADS` ones).
 """
 
 from __future__ import annotations
@@ -53,23 +56,32 @@ HEADLINE_SEEDS = tuple(range(20))
 SCENARIOS = ("room", "city", "urban", "office", "hard")
 STORE = Path(__file__).parents[1] / "docs" / "results" / "episodes"
 
+#: The measurement and track variants were measured before a lost track was restarted
+#: (`restart_when_lost`, the default since): they keep it off, so they run as they were recorded.
+BEFORE_RESTART = TargetFilterConfig(restart_when_lost=False)
 MEASURES: dict[str, dict[str, object]] = {
-    "raw": {"focus_measure": "raw", "focus_smoothing": 0.0},
-    "bands": {"focus_measure": "bands", "focus_smoothing": 0.0},
-    "smooth": {"focus_measure": "raw", "focus_smoothing": 0.7},
-    "bands_smooth": {"focus_measure": "bands", "focus_smoothing": 0.7}}
+    "raw": {"focus_measure": "raw", "focus_smoothing": 0.0, "target_filter": BEFORE_RESTART},
+    "bands": {"focus_measure": "bands", "focus_smoothing": 0.0, "target_filter": BEFORE_RESTART},
+    "smooth": {"focus_measure": "raw", "focus_smoothing": 0.7, "target_filter": BEFORE_RESTART},
+    "bands_smooth": {"focus_measure": "bands", "focus_smoothing": 0.7, "target_filter": BEFORE_RESTART}}
 #: How the Kalman track on the focus starts and changes hands (`TargetFilterConfig`), on the
 #: default measurement: only on a focus that persists, refused focus taking over, both.
 TRACKS: dict[str, dict[str, object]] = {
-    "confirm": {"target_filter": TargetFilterConfig(confirm_after=5)},
-    "takeover": {"target_filter": TargetFilterConfig(takeover_after=10)},
-    "confirm_takeover": {"target_filter": TargetFilterConfig(confirm_after=5, takeover_after=10)}}
+    "confirm": {"target_filter": TargetFilterConfig(confirm_after=5, restart_when_lost=False)},
+    "takeover": {"target_filter": TargetFilterConfig(takeover_after=10, restart_when_lost=False)},
+    "confirm_takeover": {"target_filter": TargetFilterConfig(confirm_after=5, takeover_after=10,
+                                                             restart_when_lost=False)}}
+#: A lost track restarted on the next focus (`restart_when_lost`), alone (the default now) and
+#: with the take-over.
+RESTARTS: dict[str, dict[str, object]] = {
+    "restart": {"target_filter": TargetFilterConfig(restart_when_lost=True)},
+    "restart_takeover": {"target_filter": TargetFilterConfig(restart_when_lost=True, takeover_after=10)}}
 #: The camera head (`HeadConfig`), on the default measurement and track: held steady while the
 #: base turns and jumping to face the tracked focus (`head`), or jumping only (`head_unsteady`).
 HEADS: dict[str, dict[str, object]] = {
     "head": {"head": HeadConfig()},
     "head_unsteady": {"head": HeadConfig(stabilise=False)}}
-VARIANTS = MEASURES | TRACKS | HEADS
+VARIANTS = MEASURES | TRACKS | RESTARTS | HEADS
 
 
 @functools.lru_cache(maxsize=1)
@@ -130,7 +142,7 @@ def headline(variants: list[str], workers: int) -> dict[str, object]:
 
 def family(variants: list[str]) -> str:
     """The results file's name: the track and head variants alone have their own."""
-    for name, group in (("focus_tracks", TRACKS), ("focus_head", HEADS)):
+    for name, group in (("focus_tracks", TRACKS), ("focus_restart", RESTARTS), ("focus_head", HEADS)):
         if set(variants) <= set(group):
             return name
     return "focus_measures"

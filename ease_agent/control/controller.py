@@ -60,9 +60,12 @@ class ControllerConfig:
 
     @property
     def focus_measurement(self) -> str:
-        """How the focus steering measures u_t, in a few characters ("bands/0.7"): what an
-        evaluation's record adds to the checkpoint's identity (`policies.policy_model`)."""
-        return f"{self.focus_measure}/{self.focus_smoothing:g}"
+        """How the focus steering measures u_t and keeps its track, in a few characters
+        ("bands/0.7/restart"; a track that is not restarted when lost adds nothing, as before
+        the option): what an evaluation's record adds to the checkpoint's identity
+        (`policies.policy_model`)."""
+        restart = "/restart" if self.target_filter.restart_when_lost else ""
+        return f"{self.focus_measure}/{self.focus_smoothing:g}{restart}"
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,9 @@ that persists (`confirm_after` measurements close together), and a focus the gat
 refusing in one place takes the track over (`takeover_after`) when it has been measured at
 least `takeover_ratio` times as often as the track since it appeared: of two spots the focus
 alternates between, the one it is on clearly more often is followed, and two about equal ones
-do not trade the track back and forth. Both options count such measurements in one candidate:
+do not trade the track back and forth. A third, on by default (`restart_when_lost`), drops a
+track that has gone `lost_after` frames without a measurement and restarts it on the next
+focus. The first two count such measurements in one candidate:
 each measurement the track does not take joins the candidate when it lies within
 `candidate_radius_px` of it, and starts a new one otherwise.
 """
@@ -51,6 +53,11 @@ class TargetFilterConfig:
     candidate_radius_px: float = 36.0
     #: A candidate without a measurement for this many frames is forgotten.
     candidate_patience: int = 4
+    #: A lost track (`lost_after` frames without a measurement) gates nothing: the next focused
+    #: measurement restarts it there. Off (the default before): a lost track keeps its gate
+    #: around the place it predicts and refuses the person from wherever it drifted, which is
+    #: how most closed-loop sessions were lost (docs/control.md, "Where the sessions are lost").
+    restart_when_lost: bool = True
 
     def __post_init__(self) -> None:
         if self.confirm_after < 1:
@@ -75,7 +82,7 @@ class TargetFilter:
         self.config = config or TargetFilterConfig()
         self.kf = self._new_filter()
         self.started = False
-        self.missed = self.rejected = self.takeovers = 0
+        self.missed = self.rejected = self.takeovers = self.restarts = 0
         self._candidate: _Candidate | None = None
 
     def _new_filter(self) -> KalmanFilter:
@@ -102,7 +109,12 @@ class TargetFilter:
         untaken = None  # a focused measurement the track does not take
         if self.started:
             self.kf.predict()
-            if focused and self._distance(point) > c.gate:  # type: ignore[arg-type]
+            if focused and c.restart_when_lost and self.lost:
+                assert point is not None
+                self.kf = self._new_filter()
+                self.kf.x[:2, 0] = point
+                self.restarts += 1
+            elif focused and self._distance(point) > c.gate:  # type: ignore[arg-type]
                 focused, untaken = False, point
                 self.rejected += 1
         elif focused:
@@ -184,4 +196,4 @@ class TargetFilter:
 
     def reset(self) -> None:
         self.kf, self.started, self.missed, self.rejected = self._new_filter(), False, 0, 0
-        self.takeovers, self._candidate = 0, None
+        self.takeovers, self.restarts, self._candidate = 0, 0, None

@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from ease_agent.control.controller import ControllerConfig
+from ease_agent.control.target_filter import TargetFilterConfig
 from ease_agent.evaluation.policies import checkpoint_of, model_identity, policy_model
 from ease_agent.evaluation.store import EpisodeStore
 from ease_agent.perception.error_map import attention, without_bands
@@ -59,8 +60,9 @@ def test_an_evaluation_runs_again_the_focus_episodes_of_another_measurement(tmp_
     assert policy_model("ease") == digest and policy_model("stop") is None
     default = ControllerConfig(steer="focus").focus_measurement
     assert policy_model("ease_focus_pid") == f"{digest}+focus:{default}"
-    raw = ControllerConfig(steer="focus", focus_measure="raw", focus_smoothing=0.0)
-    assert raw.focus_measurement == "raw/0" != default
+    raw = ControllerConfig(steer="focus", focus_measure="raw", focus_smoothing=0.0,
+                           target_filter=TargetFilterConfig(restart_when_lost=False))
+    assert raw.focus_measurement == "raw/0" != default == "bands/0.7/restart"
     store = EpisodeStore(tmp_path)
     key = ("ease_focus_pid", "room", 0, 1800)
     store.add({"policy": key[0], "scenario": key[1], "seed": key[2], "frames": key[3], "checkpoint": digest})

@@ -102,3 +102,37 @@ def test_a_focus_the_gate_keeps_refusing_in_one_place_takes_the_track_over() -> 
         TargetFilterConfig(confirm_after=0)
     with pytest.raises(ValueError, match="takeover_after"):
         TargetFilterConfig(takeover_after=-1)
+
+
+def run_lost_then_seen_elsewhere(config: TargetFilterConfig) -> TargetFilter:
+    """A track on a person walking right at x 100-145; one outlier frame far off; then 10 frames
+    with no focus (they are out of sight: the track is lost, its prediction drifts right); then
+    the person is seen at x 30 for 20 frames, far outside where the track predicts."""
+    target = TargetFilter(224, 224, config)
+    for i in range(30):
+        target.update((100.0 + 1.5 * i, 112.0), peaked(3))
+        if i == 20:
+            target.update((10.0, 20.0), peaked(0))  # one outlier: refused, whatever the option
+            assert target.restarts == 0 and target.rejected == 1
+    for _ in range(10):
+        target.update(None, UNIFORM)
+    assert target.lost
+    for _ in range(20):
+        target.update((30.0, 112.0), peaked(1))
+    return target
+
+
+def test_a_lost_track_restarts_on_the_next_focus() -> None:
+    """Without `restart_when_lost` (the default before) a lost track keeps gating around the
+    place it predicts and refuses the person seen anywhere else until its uncertainty has grown
+    enough (here 8 frames; in the closed loop
+    most losses had the focus on the person and the track elsewhere, refusing 80-90 % of frames,
+    `benchmarks/measure_loss_causes.py`). With it (the default now) the first focus after the
+    loss restarts the track there."""
+    stuck = run_lost_then_seen_elsewhere(TargetFilterConfig(restart_when_lost=False))
+    assert stuck.restarts == 0 and stuck.rejected >= 1 + 6
+    restarted = run_lost_then_seen_elsewhere(TargetFilterConfig())
+    assert restarted.restarts == 1 and restarted.rejected == 1
+    assert abs(restarted.point[0] - 30.0) < 3 and not restarted.lost
+    restarted.reset()
+    assert restarted.restarts == 0 and not restarted.started

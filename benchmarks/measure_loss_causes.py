@@ -55,15 +55,6 @@ ON_PERSON_RAD = math.radians(12.0)
 FRAME_HZ = 30
 
 
-def _bearing_from_camera(env: EaseTrackEnv, x: float, y: float) -> float:
-    """A floor point's bearing from the camera's axis (rad, left positive), as the truth's."""
-    assert env.world is not None
-    camera = env.world.robot.camera_pose()
-    axis = math.atan2(camera.forward[1], camera.forward[0])
-    angle = math.atan2(y - camera.eye[1], x - camera.eye[0]) - axis
-    return math.atan2(math.sin(angle), math.cos(angle))
-
-
 def frames_of_session(scenario: str, seed: int) -> list[dict[str, Any]]:
     """One 60-s session, the shipped default, each frame's focus beside the truth."""
     torch.set_num_threads(1)
@@ -77,7 +68,7 @@ def frames_of_session(scenario: str, seed: int) -> list[dict[str, Any]]:
             decision = controller.decide(frame, bumper=bool(info.get("bumper")))
             track = controller.target
             assert env.world is not None and track is not None
-            others = [_bearing_from_camera(env, p.x, p.y) for p in env.world.distractors]
+            others = [env.world.bearing_from_camera(p.x, p.y)[0] for p in env.world.distractors]
             column = None if decision.focus is None else decision.focus[0]
             log.append({"distance": info["distance"], "in_view": info["in_view"], "box": info["box"],
                         "column": column, "focus": None if column is None else bearing_of(column, env.width),

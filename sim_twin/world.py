@@ -346,18 +346,24 @@ class TwinWorld:
             return None
         return box
 
-    def truth(self) -> Truth:
+    def bearing_from_camera(self, x: float, y: float) -> tuple[float, float]:
+        """The floor point (x, y)'s bearing from the camera's axis (rad, left positive) and its
+        distance from the camera (m)."""
         camera = self.robot.camera_pose()
-        x, y, yaw = self.robot.pose()
-        target = (self.target.x, self.target.y, self.target.yaw)
-        dx, dy = target[0] - camera.eye[0], target[1] - camera.eye[1]
+        dx, dy = x - camera.eye[0], y - camera.eye[1]
         axis = math.atan2(camera.forward[1], camera.forward[0])
         bearing = math.atan2(math.sin(math.atan2(dy, dx) - axis), math.cos(math.atan2(dy, dx) - axis))
+        return bearing, math.hypot(dx, dy)
+
+    def truth(self) -> Truth:
+        x, y, yaw = self.robot.pose()
+        target = (self.target.x, self.target.y, self.target.yaw)
+        bearing, distance = self.bearing_from_camera(target[0], target[1])
         box = self._project_box(*self.target.aabb())
         in_view = box is not None and abs(bearing) < math.radians(D435_HFOV_DEG / 2 + 10)
         # The script's times in world time: a held script runs `held_s` late.
         span = self.target.current()
-        return Truth(time=self.time, robot=(x, y, yaw), target=target, distance=math.hypot(dx, dy),
+        return Truth(time=self.time, robot=(x, y, yaw), target=target, distance=distance,
                      bearing=bearing, in_view=in_view, box=box,
                      action=dataclasses.replace(span, start=span.start + self.held_s),
                      boundaries=[b + self.held_s for b in self.target.script.boundaries()])

@@ -111,8 +111,7 @@ class TargetFilter:
             self.kf.predict()
             if focused and c.restart_when_lost and self.lost:
                 assert point is not None
-                self.kf = self._new_filter()
-                self.kf.x[:2, 0] = point
+                self._track_from(point)
                 self.restarts += 1
             elif focused and self._distance(point) > c.gate:  # type: ignore[arg-type]
                 focused, untaken = False, point
@@ -122,8 +121,7 @@ class TargetFilter:
         start = self._candidate_grown(untaken, taken=focused)
         if start is not None:
             self.takeovers += self.started
-            self.kf = self._new_filter()
-            self.kf.x[:2, 0] = start
+            self._track_from(start)
             self.started, focused, point = True, True, (float(start[0]), float(start[1]))
         if focused:
             assert point is not None
@@ -138,6 +136,12 @@ class TargetFilter:
         self.kf.x[0, 0] = float(np.clip(self.kf.x[0, 0], -margin_x, self.width + margin_x))
         self.kf.x[1, 0] = float(np.clip(self.kf.x[1, 0], -margin_y, self.height + margin_y))
         return self.point
+
+    def _track_from(self, point: tuple[float, float] | np.ndarray) -> None:
+        """A fresh track at `point` (the first, a take-over, or a restart): at rest, with the
+        first filter's uncertainty."""
+        self.kf = self._new_filter()
+        self.kf.x[:2, 0] = point
 
     def _candidate_grown(self, untaken: tuple[float, float] | None, taken: bool) -> np.ndarray | None:
         """Count a measurement the track did not take into the candidate (`taken`: the track took

@@ -83,10 +83,9 @@ class TrainConfig:
             raise ValueError(f"unknown variant {self.variant!r}; choose one of {', '.join(VARIANTS)}")
         if not 0 <= self.stage_one_steps <= self.steps:
             raise ValueError("stage one must fit within the run: 0 <= stage_one_steps <= steps")
-        if self.action_repeat < 1 or self.environments < 1 or self.update_every < 1:
-            raise ValueError("action_repeat, environments and update_every must be at least 1")
-        if not 1 <= self.environment_groups:
-            raise ValueError("environment_groups must be at least 1")
+        if min(self.action_repeat, self.environments, self.update_every, self.environment_groups) < 1:
+            raise ValueError("action_repeat, environments, update_every and environment_groups must be at "
+                             "least 1")
 
     @property
     def groups(self) -> int:

@@ -4,7 +4,8 @@ forward pass alone, on the same twin frames with the same torch threads, at 224 
 and on two threads, and with the agent's ONNX Runtime encoder on one thread, learning (as in
 training) and not (as the shipped agent runs it: no gradients on the frame path); and that
 encoder against torch's; and the ImageNet EfficientNet-Lite0 encoder against B0, with each backend
-on one thread. Target: the step within 1.3x the bare encoder.
+on one thread; and the focus's colour model (`control/appearance.py`) against the agent's step.
+Target: the step within 1.3x the bare encoder.
 
     .venv/bin/python benchmarks/bench_perception.py [--quick]
 
@@ -20,6 +21,7 @@ import numpy as np
 import torch
 from common import figure, finish, twin_frames
 
+from ease_agent.control.appearance import AppearanceConfig, AppearanceModel
 from ease_agent.perception.encoder import LITE0, EncoderConfig, FeatureEncoder
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
 
@@ -66,6 +68,21 @@ def main() -> None:
             TARGET_RATIO, higher_is_better=False, p99=float(np.percentile(step_ms, 99)),
             baseline_p99=float(np.percentile(encoder_ms, 99)), frames=len(step_ms))
         encoders[(backend, threads)] = encoder_ms
+    # The focus's colour model runs beside the agent's step on every frame: its cost against that step.
+    colours = AppearanceModel(7, 7, AppearanceConfig(warmup=0))
+
+    def weigh(frame: np.ndarray) -> None:
+        colours.see(frame)
+        colours.weights()
+        colours.learn((3, 3))
+
+    agent_step_ms = record["perception_step_1_thread_onnxruntime_agent"]["value"]  # type: ignore[index]
+    colour_ms = latencies_ms(weigh, frames)
+    record["appearance_model_per_frame"] = figure(
+        float(np.median(colour_ms)), float(agent_step_ms),
+        "ms per frame, median, the colour model's see + weights + learn (baseline: the agent's perception "
+        "step, ONNX Runtime, one thread)", 0.1, higher_is_better=False,
+        p99=float(np.percentile(colour_ms, 99)))
     # What the agent's default backend buys: ONNX Runtime's encoder against torch's, one thread.
     onnx_ms = float(np.median(encoders[("onnxruntime", 1)]))
     torch_ms = float(np.median(encoders[("torch", 1)]))

@@ -10,7 +10,9 @@ lost track as it was when they were measured (not restarted). The `TRACKS` varia
 default measurement and change how the Kalman track on the focus starts (only on a focus that
 persists, `confirm`) and whether a focus its gate keeps refusing takes it over (`takeover`);
 the `RESTARTS` variants restart a lost track on the next focus (`restart`). The
-`HEADS` variants move the camera head (`ControllerConfig.head`, docs/control.md "The camera head").
+`HEADS` variants move the camera head (`ControllerConfig.head`, docs/control.md "The camera head");
+the `APPEARANCES` variants weigh the error map's cells by the track's colours before the focus is
+taken (`ControllerConfig.appearance`).
 
 60-s sessions on tuning seeds 1000-1009 (outside the headline table's 0-19); the twin's truth
 scores, nothing reads it while the sessions run. `--headline` runs the chosen variants on the
@@ -24,7 +26,7 @@ variant, read from `docs/results/episodes/`) beside it.
 
 Writes benchmarks/results/focus_measures-SCENARIO.json, or -headline.json with --headline
 (focus_tracks-... for the `TRACKS` variants alone, focus_restart-... for the `RESTARTS` ones,
-focus_head-... for the `HEADS` ones).
+focus_head-... for the `HEADS` ones, focus_appearance-... for the `APPEARANCES` ones).
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from measure_lite0_focus_steering import summary
 
 from ease_agent import checkpoint
 from ease_agent.checkpoint import AgentModel
+from ease_agent.control.appearance import AppearanceConfig
 from ease_agent.control.controller import ControllerConfig, EaseController
 from ease_agent.control.head import HeadConfig
 from ease_agent.control.target_filter import TargetFilterConfig
@@ -81,7 +84,16 @@ RESTARTS: dict[str, dict[str, object]] = {
 HEADS: dict[str, dict[str, object]] = {
     "head": {"head": HeadConfig()},
     "head_unsteady": {"head": HeadConfig(stabilise=False)}}
-VARIANTS = MEASURES | TRACKS | RESTARTS | HEADS
+#: The error map's cells weighed by the tracked spot's colours (`ControllerConfig.appearance`),
+#: on the default measurement and track: as configured by default, and twice as strongly.
+APPEARANCES: dict[str, dict[str, object]] = {
+    "appearance": {"appearance": AppearanceConfig()},
+    "appearance_strong": {"appearance": AppearanceConfig(strength=2.0)}}
+#: Every variant but the `APPEARANCES` was measured before the colour model (`appearance`, the
+#: default since): they run without it, as they were recorded.
+BEFORE_APPEARANCE = {name: {"appearance": None, **options}
+                     for name, options in (MEASURES | TRACKS | RESTARTS | HEADS).items()}
+VARIANTS = BEFORE_APPEARANCE | APPEARANCES
 
 
 @functools.lru_cache(maxsize=1)
@@ -142,7 +154,9 @@ def headline(variants: list[str], workers: int) -> dict[str, object]:
 
 def family(variants: list[str]) -> str:
     """The results file's name: the track and head variants alone have their own."""
-    for name, group in (("focus_tracks", TRACKS), ("focus_restart", RESTARTS), ("focus_head", HEADS)):
+    groups = (("focus_tracks", TRACKS), ("focus_restart", RESTARTS), ("focus_head", HEADS),
+              ("focus_appearance", APPEARANCES))
+    for name, group in groups:
         if set(variants) <= set(group):
             return name
     return "focus_measures"

@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from ease_agent.checkpoint import AgentModel
+from ease_agent.control.appearance import AppearanceConfig, AppearanceModel
 from ease_agent.control.dqn import QPolicy
 from ease_agent.control.head import HeadConfig, HeadController, column_after_pan
 from ease_agent.control.primitives import INDEX, Primitive
@@ -49,6 +50,11 @@ class ControllerConfig:
     #: tracked focus when it nears the edge, the base steering on the focus's bearing from the
     #: base (`control/head.py`); None: the head stays level and ahead, as the paper's agent.
     head: HeadConfig | None = None
+    #: Weigh the error map's cells by how much of the tracked spot's colours each holds before
+    #: the focus is taken (`control/appearance.py`, learnt from the track's own accepted
+    #: measurements, no label); None: every cell as it errs (the default before: docs/control.md,
+    #: "Telling the target from another person").
+    appearance: AppearanceConfig | None = field(default_factory=AppearanceConfig)
 
     def __post_init__(self) -> None:
         if self.steer not in ("policy", "focus"):
@@ -61,11 +67,12 @@ class ControllerConfig:
     @property
     def focus_measurement(self) -> str:
         """How the focus steering measures u_t and keeps its track, in a few characters
-        ("bands/0.7/restart"; a track that is not restarted when lost adds nothing, as before
-        the option): what an evaluation's record adds to the checkpoint's identity
-        (`policies.policy_model`)."""
+        ("bands/0.7/restart/appearance"; a track that is not restarted when lost, or a focus
+        without the colour model, adds nothing, as before those options): what an evaluation's
+        record adds to the checkpoint's identity (`policies.policy_model`)."""
         restart = "/restart" if self.target_filter.restart_when_lost else ""
-        return f"{self.focus_measure}/{self.focus_smoothing:g}{restart}"
+        appearance = "/appearance" if self.appearance is not None else ""
+        return f"{self.focus_measure}/{self.focus_smoothing:g}{restart}{appearance}"
 
 
 @dataclass(frozen=True)
@@ -93,6 +100,7 @@ class EaseController:
         self._held, self._frames = INDEX["stop"], 0
         self._smoothed: torch.Tensor | None = None
         self.head = HeadController(self.config.head) if self.config.head is not None else None
+        self.appearance: AppearanceModel | None = None
 
     def reset(self) -> None:
         """A new episode: forget the sequence, keep what was learnt."""
@@ -105,12 +113,18 @@ class EaseController:
             self.head.reset()
         if self.target is not None:
             self.target.reset()
+        if self.appearance is not None:
+            self.appearance.reset()
 
     def decide(self, image: np.ndarray, stamp_ns: int = 0, bumper: bool = False) -> Decision:
         result = self.perception.step(image, stamp_ns)
         height, width = image.shape[:2]
         if self.target is None:
             self.target = TargetFilter(width, height, self.config.target_filter)
+        if self.config.appearance is not None and result.cell_error is not None:
+            if self.appearance is None:
+                self.appearance = AppearanceModel(*result.cell_error.shape, self.config.appearance)
+            self.appearance.see(image)
         focus = self._focus_of(result, width, height)
         if self.head is not None and not self.head.looking:
             # The head is jumping: what the error map attends now is the jump's. The frames'
@@ -120,6 +134,10 @@ class EaseController:
             # settled frame instead measured worse (docs/control.md, "The camera head").
             focus = None
         self.target.update(focus.point if focus else None, focus.alpha if focus else None)
+        taken = focus is not None and self.target.started and self.target.missed == 0
+        if taken and self.appearance is not None:
+            assert focus is not None
+            self.appearance.learn(focus.cell)
         if self.config.steer == "focus":
             self._held = self._towards_focus(width, height, bumper)
         elif self._frames % self.action_repeat == 0:
@@ -169,7 +187,8 @@ class EaseController:
         """The focus measurement the Kalman filter takes: perception's own attention, or one
         from the error map cleaned as `focus_measure` and `focus_smoothing` say."""
         c = self.config
-        if result.cell_error is None or (c.focus_measure == "raw" and c.focus_smoothing == 0.0):
+        plain = c.focus_measure == "raw" and c.focus_smoothing == 0.0 and c.appearance is None
+        if result.cell_error is None or plain:
             return result.attention
         error = without_bands(result.cell_error) if c.focus_measure == "bands" else result.cell_error
         error = error / (error.mean() + 1e-12)
@@ -177,6 +196,9 @@ class EaseController:
             if self._smoothed is not None:
                 error = c.focus_smoothing * self._smoothed + (1 - c.focus_smoothing) * error
             self._smoothed = error
+        weights = self.appearance.weights() if self.appearance is not None else None
+        if weights is not None:
+            error = error * weights
         return attention(error, width, height, self.perception.config.tau)
 
     def _towards_focus(self, width: int, height: int, bumper: bool) -> int:

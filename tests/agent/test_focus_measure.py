@@ -61,8 +61,8 @@ def test_an_evaluation_runs_again_the_focus_episodes_of_another_measurement(tmp_
     default = ControllerConfig(steer="focus").focus_measurement
     assert policy_model("ease_focus_pid") == f"{digest}+focus:{default}"
     raw = ControllerConfig(steer="focus", focus_measure="raw", focus_smoothing=0.0,
-                           target_filter=TargetFilterConfig(restart_when_lost=False))
-    assert raw.focus_measurement == "raw/0" != default == "bands/0.7/restart"
+                           target_filter=TargetFilterConfig(restart_when_lost=False), appearance=None)
+    assert raw.focus_measurement == "raw/0" != default == "bands/0.7/restart/appearance"
     store = EpisodeStore(tmp_path)
     key = ("ease_focus_pid", "room", 0, 1800)
     store.add({"policy": key[0], "scenario": key[1], "seed": key[2], "frames": key[3], "checkpoint": digest})

@@ -185,7 +185,8 @@ class EaseController:
 
     def _focus_of(self, result: PerceptionResult, width: int, height: int) -> Attention | None:
         """The focus measurement the Kalman filter takes: perception's own attention, or one
-        from the error map cleaned as `focus_measure` and `focus_smoothing` say."""
+        from the error map cleaned as `focus_measure` and `focus_smoothing` say and weighed by
+        the track's colours (`appearance`, once the colour model has learnt enough)."""
         c = self.config
         plain = c.focus_measure == "raw" and c.focus_smoothing == 0.0 and c.appearance is None
         if result.cell_error is None or plain:

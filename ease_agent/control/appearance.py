@@ -58,37 +58,42 @@ class AppearanceModel:
     def __init__(self, rows: int, cols: int, config: AppearanceConfig | None = None) -> None:
         self.rows, self.cols = rows, cols
         self.config = config or AppearanceConfig()
+        self._grid: np.ndarray | None = None  # each pixel's first bin in the flat (cell, bin) count
         self.reset()
 
     def reset(self) -> None:
         self.target: np.ndarray | None = None  # the track's colour histogram (sums to 1)
         self.view: np.ndarray | None = None  # the whole view's
         self.learnt = 0
-        self._cells: np.ndarray | None = None  # this frame's cell histograms, (rows * cols, bins)
+        #: This frame's cell histograms (rows * cols, bins) and their average, the view's.
+        self._seen: tuple[np.ndarray, np.ndarray] | None = None
 
     def see(self, image: np.ndarray) -> None:
         """This frame's colours, cell by cell (an RGB image, the grid the error map is on)."""
-        self._cells = self._cell_histograms(image)
+        cells = self._cell_histograms(image)
+        self._seen = cells, cells.mean(axis=0)
 
     def weights(self) -> torch.Tensor | None:
         """Each cell's weight for the focus (rows x cols), or None while the model is still
         warming up (then the error map is taken as it is)."""
         c = self.config
-        if self._cells is None or self.target is None or self.view is None or self.learnt < c.warmup:
+        if self._seen is None or self.target is None or self.view is None or self.learnt < c.warmup:
             return None
+        cells, frame = self._seen
         ratio = self.target / (self.view + 1e-3)
-        scores = self._cells @ ratio
-        frame_score = float(self._cells.mean(axis=0) @ ratio)  # a cell with the view's colours
+        scores = cells @ ratio
+        frame_score = float(frame @ ratio)  # a cell with the view's colours
         weights = np.clip((scores / (frame_score + 1e-12)) ** c.strength, 1.0 / c.clip, c.clip)
         return torch.from_numpy(weights.reshape(self.rows, self.cols).astype(np.float32))
 
     def learn(self, cell: tuple[int, int]) -> None:
         """The track accepted this frame's measurement in `cell` (row, column): its colours are
         the target's."""
-        if self._cells is None:
+        if self._seen is None:
             return
+        cells, everywhere = self._seen
         rate = self.config.learning_rate
-        here, everywhere = self._cells[cell[0] * self.cols + cell[1]], self._cells.mean(axis=0)
+        here = cells[cell[0] * self.cols + cell[1]]
         if self.target is None or self.view is None:
             self.target, self.view = here.copy(), everywhere.copy()
         else:
@@ -104,9 +109,16 @@ class AppearanceModel:
         colour = (hue * c.hue_bins // 180) * c.saturation_bins + (saturation * c.saturation_bins // 256)
         grey = c.hue_bins * c.saturation_bins + value * c.grey_bins // 256
         bins = np.where(saturation < c.grey_saturation, grey, colour)
-        rows = np.minimum(np.arange(height) * self.rows // height, self.rows - 1)
-        cols = np.minimum(np.arange(width) * self.cols // width, self.cols - 1)
-        cell = rows[:, None] * self.cols + cols[None, :]
-        counts = np.bincount((cell * c.bins + bins).ravel(), minlength=self.rows * self.cols * c.bins)
+        counts = np.bincount((self._cell_grid(height, width) + bins).ravel(),
+                             minlength=self.rows * self.cols * c.bins)
         counts = counts.reshape(self.rows * self.cols, c.bins).astype(np.float64)
         return counts / counts.sum(axis=1, keepdims=True)
+
+    def _cell_grid(self, height: int, width: int) -> np.ndarray:
+        """Each pixel's cell times the bins per cell: where its cell's counts begin. The same
+        for every frame of a camera, so made once (again only if the image size changes)."""
+        if self._grid is None or self._grid.shape != (height, width):
+            rows = np.minimum(np.arange(height) * self.rows // height, self.rows - 1)
+            cols = np.minimum(np.arange(width) * self.cols // width, self.cols - 1)
+            self._grid = (rows[:, None] * self.cols + cols[None, :]) * self.config.bins
+        return self._grid

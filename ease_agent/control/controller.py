@@ -134,10 +134,8 @@ class EaseController:
             # settled frame instead measured worse (docs/control.md, "The camera head").
             focus = None
         self.target.update(focus.point if focus else None, focus.alpha if focus else None)
-        taken = focus is not None and self.target.started and self.target.missed == 0
-        if taken and self.appearance is not None:
-            assert focus is not None
-            self.appearance.learn(focus.cell)
+        if focus is not None and self.appearance is not None and self.target.measured:
+            self.appearance.learn(focus.cell)  # what the track took is the target's
         if self.config.steer == "focus":
             self._held = self._towards_focus(width, height, bumper)
         elif self._frames % self.action_repeat == 0:

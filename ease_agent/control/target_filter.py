@@ -195,6 +195,11 @@ class TargetFilter:
         return float(self.kf.x[2, 0]), float(self.kf.x[3, 0])
 
     @property
+    def measured(self) -> bool:
+        """The last update took its frame's focus as a measurement (not refused, not diffuse)."""
+        return self.started and self.missed == 0
+
+    @property
     def lost(self) -> bool:
         return self.started and self.missed >= self.config.lost_after
 

@@ -12,7 +12,9 @@ persists, `confirm`) and whether a focus its gate keeps refusing takes it over (
 the `RESTARTS` variants restart a lost track on the next focus (`restart`). The
 `HEADS` variants move the camera head (`ControllerConfig.head`, docs/control.md "The camera head");
 the `APPEARANCES` variants weigh the error map's cells by the track's colours before the focus is
-taken (`ControllerConfig.appearance`).
+taken (`ControllerConfig.appearance`), the `FLOORS` ones refuse a focus on a cell of less than the
+view's colours as a measurement (`AppearanceConfig.measurement_floor`); the `GATES` variants take
+the focus among the cells within the kept track's gate (`ControllerConfig.focus_in_gate`).
 
 60-s sessions on tuning seeds 1000-1009 (outside the headline table's 0-19); the twin's truth
 scores, nothing reads it while the sessions run. `--headline` runs the chosen variants on the
@@ -26,7 +28,8 @@ variant, read from `docs/results/episodes/`) beside it.
 
 Writes benchmarks/results/focus_measures-SCENARIO.json, or -headline.json with --headline
 (focus_tracks-... for the `TRACKS` variants alone, focus_restart-... for the `RESTARTS` ones,
-focus_head-... for the `HEADS` ones, focus_appearance-... for the `APPEARANCES` ones).
+focus_head-... for the `HEADS` ones, focus_appearance-... for the `APPEARANCES` ones,
+focus_floor-... for the `FLOORS` ones, focus_gate-... for the `GATES` ones).
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ import functools
 import multiprocessing
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 
 import torch
@@ -84,16 +88,36 @@ RESTARTS: dict[str, dict[str, object]] = {
 HEADS: dict[str, dict[str, object]] = {
     "head": {"head": HeadConfig()},
     "head_unsteady": {"head": HeadConfig(stabilise=False)}}
+#: The colour model as it was first measured and shipped: the running average of the track's colours
+#: alone, none kept from the warm-up (`anchor` 0.5 is the default since). Every colour variant but
+#: `appearance_anchor` was measured on it and runs on it, as recorded.
+RUNNING_COLOURS = AppearanceConfig(anchor=0.0)
 #: The error map's cells weighed by the tracked spot's colours (`ControllerConfig.appearance`),
-#: on the default measurement and track: as configured by default, and twice as strongly.
+#: on the default measurement and track: as first shipped, twice as strongly, learning a fifth as
+#: fast, and with half the track's colours kept from the warm-up (`anchor`, the default now).
 APPEARANCES: dict[str, dict[str, object]] = {
-    "appearance": {"appearance": AppearanceConfig()},
-    "appearance_strong": {"appearance": AppearanceConfig(strength=2.0)}}
+    "appearance": {"appearance": RUNNING_COLOURS},
+    "appearance_strong": {"appearance": replace(RUNNING_COLOURS, strength=2.0)},
+    "appearance_slow": {"appearance": replace(RUNNING_COLOURS, learning_rate=0.01)},
+    "appearance_anchor": {"appearance": AppearanceConfig(anchor=0.5)}}
+#: The colour model's weight as a floor for a measurement (`AppearanceConfig.measurement_floor`): a
+#: focus on a cell of less than the view's colours is not taken, always or while the track is kept,
+#: or one of less than twice them.
+FLOORS: dict[str, dict[str, object]] = {
+    "appearance_floor": {"appearance": replace(RUNNING_COLOURS, measurement_floor=1.0)},
+    "appearance_floor_kept": {"appearance": replace(RUNNING_COLOURS, measurement_floor=1.0,
+                                                    floor_while_lost=False)},
+    "appearance_floor2": {"appearance": replace(RUNNING_COLOURS, measurement_floor=2.0)}}
+#: The focus taken within the kept track's gate (`ControllerConfig.focus_in_gate`), on the default
+#: measurement, track and colours: the strongest cell there, or scored with the motion prior.
+GATES: dict[str, dict[str, object]] = {
+    "gate_strongest": {"focus_in_gate": 0.0, "appearance": RUNNING_COLOURS},
+    "gate_likeliest": {"focus_in_gate": 1.0, "appearance": RUNNING_COLOURS}}
 #: Every variant but the `APPEARANCES` was measured before the colour model (`appearance`, the
 #: default since): they run without it, as they were recorded.
 BEFORE_APPEARANCE = {name: {"appearance": None, **options}
                      for name, options in (MEASURES | TRACKS | RESTARTS | HEADS).items()}
-VARIANTS = BEFORE_APPEARANCE | APPEARANCES
+VARIANTS = BEFORE_APPEARANCE | APPEARANCES | FLOORS | GATES
 
 
 @functools.lru_cache(maxsize=1)
@@ -155,7 +179,7 @@ def headline(variants: list[str], workers: int) -> dict[str, object]:
 def family(variants: list[str]) -> str:
     """The results file's name: the track and head variants alone have their own."""
     groups = (("focus_tracks", TRACKS), ("focus_restart", RESTARTS), ("focus_head", HEADS),
-              ("focus_appearance", APPEARANCES))
+              ("focus_appearance", APPEARANCES), ("focus_floor", FLOORS), ("focus_gate", GATES))
     for name, group in groups:
         if set(variants) <= set(group):
             return name

@@ -38,6 +38,18 @@ class AppearanceConfig:
     #: score is 1 for a cell with the view's own colours.
     strength: float = 1.0
     clip: float = 4.0
+    #: The weight on the colours learnt during the warm-up, kept from then on, in the track's
+    #: colours the cells are weighed by (the rest is the running average): a track that drifts
+    #: onto another person is not followed by its model within a second. 0: the running
+    #: average alone, the default before (docs/control.md, "Keeping the track's first colours").
+    anchor: float = 0.5
+    #: A focus on a cell weighing less than this is not a measurement (the track does not take
+    #: it, nor learn from it): a person in other clothes passing, or crossing, the target is not
+    #: followed however much they err. 0: every focus is one, as before (docs/control.md).
+    measurement_floor: float = 0.0
+    #: The floor holds while the track is lost too (its restart needs a cell of the track's
+    #: colours); False: a lost track restarts on any focus, as without the floor.
+    floor_while_lost: bool = True
 
     def __post_init__(self) -> None:
         if min(self.hue_bins, self.saturation_bins, self.grey_bins) < 1:
@@ -46,6 +58,19 @@ class AppearanceConfig:
             raise ValueError(f"learning_rate is a weight in (0, 1], got {self.learning_rate}")
         if self.clip < 1.0:
             raise ValueError(f"clip bounds the weight to [1 / clip, clip], at least 1, got {self.clip}")
+        if not 0.0 <= self.anchor <= 1.0:
+            raise ValueError(f"anchor is a weight in [0, 1], got {self.anchor}")
+        if not 0.0 <= self.measurement_floor <= self.clip:
+            raise ValueError(f"measurement_floor is a weight in [0, clip], got {self.measurement_floor}")
+
+    @property
+    def identity(self) -> str:
+        """What an evaluation's record names for this model ("appearance", with a floor
+        "appearance/floor1", "appearance/floor1kept" when it holds only for a kept track)."""
+        anchor = f"/anchor{self.anchor:g}" if self.anchor > 0.0 else ""
+        if self.measurement_floor <= 0.0:
+            return f"appearance{anchor}"
+        return f"appearance{anchor}/floor{self.measurement_floor:g}{'' if self.floor_while_lost else 'kept'}"
 
     @property
     def bins(self) -> int:
@@ -65,6 +90,7 @@ class AppearanceModel:
         self.target: np.ndarray | None = None  # the track's colour histogram (sums to 1)
         self.view: np.ndarray | None = None  # the whole view's
         self.learnt = 0
+        self.anchored: np.ndarray | None = None  # the track's colours at the end of the warm-up
         #: This frame's cell histograms (rows * cols, bins) and their average, the view's.
         self._seen: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -80,11 +106,24 @@ class AppearanceModel:
         if self._seen is None or self.target is None or self.view is None or self.learnt < c.warmup:
             return None
         cells, frame = self._seen
-        ratio = self.target / (self.view + 1e-3)
+        target = self.target
+        if c.anchor > 0.0 and self.anchored is not None:
+            target = c.anchor * self.anchored + (1 - c.anchor) * target
+        ratio = target / (self.view + 1e-3)
         scores = cells @ ratio
         frame_score = float(frame @ ratio)  # a cell with the view's colours
         weights = np.clip((scores / (frame_score + 1e-12)) ** c.strength, 1.0 / c.clip, c.clip)
         return torch.from_numpy(weights.reshape(self.rows, self.cols).astype(np.float32))
+
+    def refuses(self, cell: tuple[int, int], track_lost: bool = False) -> bool:
+        """Whether a focus on `cell` is not to be a measurement: it weighs less than
+        `measurement_floor` (never while the model warms up; while the track is lost only if
+        `floor_while_lost`)."""
+        c = self.config
+        if c.measurement_floor <= 0.0 or (track_lost and not c.floor_while_lost):
+            return False
+        weights = self.weights()
+        return weights is not None and float(weights[cell]) < c.measurement_floor
 
     def learn(self, cell: tuple[int, int]) -> None:
         """The track accepted this frame's measurement in `cell` (row, column): its colours are
@@ -100,6 +139,8 @@ class AppearanceModel:
             self.target = (1 - rate) * self.target + rate * here
             self.view = (1 - rate) * self.view + rate * everywhere
         self.learnt += 1
+        if self.learnt == self.config.warmup:
+            self.anchored = self.target.copy()
 
     def _cell_histograms(self, image: np.ndarray) -> np.ndarray:
         c = self.config

@@ -55,6 +55,12 @@ class ControllerConfig:
     #: measurements, no label); None: every cell as it errs (the default before: docs/control.md,
     #: "Telling the target from another person").
     appearance: AppearanceConfig | None = field(default_factory=AppearanceConfig)
+    #: While the track is kept, take the focus within its gate, a cell outside it counting as
+    #: erring no more than the gate's strongest (`within_gate`): a person erring more elsewhere
+    #: then no longer takes the frame from the tracked one. The value weighs the motion prior
+    #: among the gate's cells (0: the strongest of them). None: the view's strongest always
+    #: (docs/control.md, "The focus within the track's gate").
+    focus_in_gate: float | None = None
 
     def __post_init__(self) -> None:
         if self.steer not in ("policy", "focus"):
@@ -63,6 +69,8 @@ class ControllerConfig:
             raise ValueError(f"focus_measure must be 'raw' or 'bands', got {self.focus_measure!r}")
         if not 0.0 <= self.focus_smoothing < 1.0:
             raise ValueError(f"focus_smoothing is a weight in [0, 1), got {self.focus_smoothing}")
+        if self.focus_in_gate is not None and not self.focus_in_gate >= 0.0:
+            raise ValueError(f"focus_in_gate is a weight, at least 0 (or None), got {self.focus_in_gate}")
 
     @property
     def focus_measurement(self) -> str:
@@ -71,8 +79,37 @@ class ControllerConfig:
         without the colour model, adds nothing, as before those options): what an evaluation's
         record adds to the checkpoint's identity (`policies.policy_model`)."""
         restart = "/restart" if self.target_filter.restart_when_lost else ""
-        appearance = "/appearance" if self.appearance is not None else ""
-        return f"{self.focus_measure}/{self.focus_smoothing:g}{restart}{appearance}"
+        appearance = f"/{self.appearance.identity}" if self.appearance is not None else ""
+        gate = f"/gate{self.focus_in_gate:g}" if self.focus_in_gate is not None else ""
+        return f"{self.focus_measure}/{self.focus_smoothing:g}{restart}{appearance}{gate}"
+
+
+def within_gate(error: torch.Tensor, target: TargetFilter, width: int, height: int, tau: float,
+                prior_weight: float) -> Attention | None:
+    """The focus on `error` (a cell grid) taken within the kept track's gate
+    (`ControllerConfig.focus_in_gate`), or None when the track is not kept or its gate holds no
+    cell. A cell outside the gate counts as erring no more than the gate's strongest: a person
+    erring more elsewhere no longer outshines the tracked one, while whether the gate's cell
+    stands out (the track's `focused_peak_ratio`) is still judged against the whole view, so a
+    view where many cells err as much does not make a measurement of it. Among the gate's cells
+    the focus is the one of the highest alpha, less `prior_weight` times half its squared
+    Mahalanobis distance from the track's prediction (its log motion prior)."""
+    if not target.started or target.lost:
+        return None
+    rows, cols = error.shape
+    row, col = np.divmod(np.arange(rows * cols), cols)
+    centres = np.stack([(col + 0.5) * width / cols, (row + 0.5) * height / rows], axis=1)
+    distances = target.predicted_distances(centres)
+    inside = distances <= target.config.gate
+    if not inside.any():
+        return None
+    values = error.flatten().double().numpy()
+    capped = np.where(inside, values, np.minimum(values, values[inside].max()))
+    scaled = capped / (capped.mean() + 1e-12) / tau  # log alpha, but for a constant
+    index = int(np.argmax(np.where(inside, scaled - 0.5 * prior_weight * distances, -np.inf)))
+    alpha = torch.softmax(torch.from_numpy(scaled), dim=0).reshape(rows, cols).to(error.dtype)
+    return Attention(alpha, (int(row[index]), int(col[index])),
+                     (float(centres[index, 0]), float(centres[index, 1])))
 
 
 @dataclass(frozen=True)
@@ -126,6 +163,9 @@ class EaseController:
                 self.appearance = AppearanceModel(*result.cell_error.shape, self.config.appearance)
             self.appearance.see(image)
         focus = self._focus_of(result, width, height)
+        colours = self.appearance
+        if focus is not None and colours is not None and colours.refuses(focus.cell, self.target.lost):
+            focus = None  # another person's colours: not the target however much it errs
         if self.head is not None and not self.head.looking:
             # The head is jumping: what the error map attends now is the jump's. The frames'
             # average goes on taking these maps (it was dropped when the jump was decided), so
@@ -183,10 +223,12 @@ class EaseController:
 
     def _focus_of(self, result: PerceptionResult, width: int, height: int) -> Attention | None:
         """The focus measurement the Kalman filter takes: perception's own attention, or one
-        from the error map cleaned as `focus_measure` and `focus_smoothing` say and weighed by
-        the track's colours (`appearance`, once the colour model has learnt enough)."""
+        from the error map cleaned as `focus_measure` and `focus_smoothing` say, weighed by the
+        track's colours (`appearance`, once the colour model has learnt enough) and taken within
+        the kept track's gate (`focus_in_gate`)."""
         c = self.config
-        plain = c.focus_measure == "raw" and c.focus_smoothing == 0.0 and c.appearance is None
+        plain = (c.focus_measure == "raw" and c.focus_smoothing == 0.0 and c.appearance is None
+                 and c.focus_in_gate is None)
         if result.cell_error is None or plain:
             return result.attention
         error = without_bands(result.cell_error) if c.focus_measure == "bands" else result.cell_error
@@ -198,7 +240,12 @@ class EaseController:
         weights = self.appearance.weights() if self.appearance is not None else None
         if weights is not None:
             error = error * weights
-        return attention(error, width, height, self.perception.config.tau)
+        tau = self.perception.config.tau
+        if c.focus_in_gate is not None and self.target is not None:
+            gated = within_gate(error, self.target, width, height, tau, c.focus_in_gate)
+            if gated is not None:
+                return gated
+        return attention(error, width, height, tau)
 
     def _towards_focus(self, width: int, height: int, bumper: bool) -> int:
         """The focus PID's primitive: stand until the filter has a first focus, then turn towards

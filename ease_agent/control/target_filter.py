@@ -180,6 +180,16 @@ class TargetFilter:
         if self._candidate is not None:
             self._candidate.point[0] = column_after(float(self._candidate.point[0]))
 
+    def predicted_distances(self, points: np.ndarray) -> np.ndarray:
+        """Squared Mahalanobis distances of `points` (N x 2, pixels) from where the track
+        predicts its next measurement, before this frame's `update`: what `update`'s gate will
+        measure them by."""
+        kf = self.kf
+        state = kf.F @ kf.x
+        covariance = kf.H @ (kf.F @ kf.P @ kf.F.T + kf.Q) @ kf.H.T + kf.R
+        innovation = np.asarray(points, dtype=float) - (kf.H @ state)[:, 0]
+        return np.einsum("ni,ni->n", innovation @ np.linalg.inv(covariance), innovation)
+
     def _distance(self, point: tuple[float, float]) -> float:
         """Squared Mahalanobis distance of a measurement from the predicted position."""
         innovation = np.array(point, dtype=float) - (self.kf.H @ self.kf.x)[:, 0]

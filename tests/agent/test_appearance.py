@@ -47,6 +47,55 @@ def test_the_tracked_colours_weigh_more_than_the_view_and_another_shirt_less() -
     assert attention(error * weights, 224, 224).cell == (2, 1)
 
 
+def test_with_a_floor_a_focus_on_another_shirt_is_refused_as_a_measurement() -> None:
+    """`measurement_floor` 1: the other person's cell (and the background's) is not taken, the
+    target's is; nothing is refused while warming up, nor while the track is lost when the floor
+    holds only for a kept track."""
+    rng = np.random.default_rng(2)
+    floor = AppearanceModel(7, 7, AppearanceConfig(warmup=10, measurement_floor=1.0))
+    kept_only = AppearanceModel(7, 7, AppearanceConfig(warmup=10, measurement_floor=1.0,
+                                                       floor_while_lost=False))
+    plain = AppearanceModel(7, 7, AppearanceConfig(warmup=10))
+    for frame in range(10):
+        view = a_view((3, frame % 7), (5, (frame + 3) % 7), rng)
+        for model in (floor, kept_only, plain):
+            model.see(view)
+            assert not model.refuses((5, (frame + 3) % 7))  # warming up: every focus is taken
+            model.learn((3, frame % 7))
+    view = a_view((2, 1), (4, 5), rng)
+    for model in (floor, kept_only, plain):
+        model.see(view)
+    assert floor.refuses((4, 5)) and floor.refuses((0, 6)) and not floor.refuses((2, 1))
+    assert floor.refuses((4, 5), track_lost=True)
+    assert kept_only.refuses((4, 5)) and not kept_only.refuses((4, 5), track_lost=True)
+    assert not plain.refuses((4, 5))  # no floor: every focus is a measurement, as before
+
+
+def test_an_anchored_model_keeps_the_warm_up_colours_when_the_track_drifts_to_another_person() -> None:
+    """Warmed up on the red shirt, then the track takes the green one for 60 frames (it drifted):
+    the running average alone now weighs green above red; with half the warm-up's colours kept
+    (`anchor` 0.5) red still weighs above the view's own colours."""
+    rng = np.random.default_rng(3)
+    drifting = AppearanceModel(7, 7, AppearanceConfig(warmup=10, anchor=0.0))
+    anchored = AppearanceModel(7, 7, AppearanceConfig(warmup=10, anchor=0.5))
+    for frame in range(70):
+        target, other = (3, frame % 7), (5, (frame + 3) % 7)
+        view = a_view(target, other, rng)
+        for model in (drifting, anchored):
+            model.see(view)
+            model.learn(target if frame < 10 else other)
+    view = a_view((2, 1), (4, 5), rng)
+    for model in (drifting, anchored):
+        model.see(view)
+    drifted, kept = drifting.weights(), anchored.weights()
+    assert drifted is not None and kept is not None
+    assert float(drifted[4, 5]) > float(drifted[2, 1])
+    assert float(kept[2, 1]) > 1.0
+    assert float(kept[2, 1]) > 1.5 * float(drifted[2, 1])
+    anchored.reset()
+    assert anchored.anchored is None
+
+
 def test_it_learns_nothing_before_it_has_seen_a_frame_and_forgets_on_reset() -> None:
     model = AppearanceModel(7, 7, AppearanceConfig(warmup=1))
     model.learn((0, 0))
@@ -62,6 +111,8 @@ def test_it_learns_nothing_before_it_has_seen_a_frame_and_forgets_on_reset() -> 
     ({"hue_bins": 0}, "at least one bin"),
     ({"learning_rate": 0.0}, "learning_rate is a weight"),
     ({"clip": 0.5}, "clip bounds the weight"),
+    ({"measurement_floor": 5.0}, "measurement_floor is a weight"),
+    ({"anchor": 1.5}, "anchor is a weight"),
 ])
 def test_bad_appearance_options_are_refused(options: dict[str, object], message: str) -> None:
     with pytest.raises(ValueError, match=message):
@@ -73,7 +124,15 @@ def test_an_evaluation_record_names_the_appearance_model() -> None:
     weighed = ControllerConfig(steer="focus")
     plain = ControllerConfig(steer="focus", appearance=None)
     assert weighed.appearance == AppearanceConfig()  # the default
-    assert weighed.focus_measurement == f"{plain.focus_measurement}/appearance"
+    assert weighed.focus_measurement == f"{plain.focus_measurement}/appearance/anchor0.5"
+    running = ControllerConfig(steer="focus", appearance=AppearanceConfig(anchor=0.0))
+    assert running.focus_measurement == f"{plain.focus_measurement}/appearance"  # as first recorded
+    floored = ControllerConfig(steer="focus", appearance=AppearanceConfig(measurement_floor=1.0))
+    assert floored.focus_measurement == f"{plain.focus_measurement}/appearance/anchor0.5/floor1"
+    kept = AppearanceConfig(anchor=0.0, measurement_floor=1.0, floor_while_lost=False)
+    assert ControllerConfig(appearance=kept).focus_measurement.endswith("/appearance/floor1kept")
+    anchored = ControllerConfig(appearance=AppearanceConfig(anchor=0.25))
+    assert anchored.focus_measurement.endswith("/appearance/anchor0.25")
 
 
 def test_in_the_twin_the_model_learnt_on_the_target_picks_it_out_of_the_street() -> None:

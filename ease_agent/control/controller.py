@@ -75,9 +75,10 @@ class ControllerConfig:
     @property
     def focus_measurement(self) -> str:
         """How the focus steering measures u_t and keeps its track, in a few characters
-        ("bands/0.7/restart/appearance"; a track that is not restarted when lost, or a focus
-        without the colour model, adds nothing, as before those options): what an evaluation's
-        record adds to the checkpoint's identity (`policies.policy_model`)."""
+        ("bands/0.7/restart/appearance/anchor0.5"; a track that is not restarted when lost, a
+        focus without the colour model or not taken within the gate adds nothing, as before those
+        options): what an evaluation's record adds to the checkpoint's identity
+        (`policies.policy_model`)."""
         restart = "/restart" if self.target_filter.restart_when_lost else ""
         appearance = f"/{self.appearance.identity}" if self.appearance is not None else ""
         gate = f"/gate{self.focus_in_gate:g}" if self.focus_in_gate is not None else ""

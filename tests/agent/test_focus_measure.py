@@ -62,7 +62,7 @@ def test_an_evaluation_runs_again_the_focus_episodes_of_another_measurement(tmp_
     assert policy_model("ease_focus_pid") == f"{digest}+focus:{default}"
     raw = ControllerConfig(steer="focus", focus_measure="raw", focus_smoothing=0.0,
                            target_filter=TargetFilterConfig(restart_when_lost=False), appearance=None)
-    assert raw.focus_measurement == "raw/0" != default == "bands/0.7/restart/appearance"
+    assert raw.focus_measurement == "raw/0" != default == "bands/0.7/restart/appearance/anchor0.5"
     store = EpisodeStore(tmp_path)
     key = ("ease_focus_pid", "room", 0, 1800)
     store.add({"policy": key[0], "scenario": key[1], "seed": key[2], "frames": key[3], "checkpoint": digest})

@@ -45,7 +45,8 @@ class AppearanceConfig:
     anchor: float = 0.5
     #: A focus on a cell weighing less than this is not a measurement (the track does not take
     #: it, nor learn from it): a person in other clothes passing, or crossing, the target is not
-    #: followed however much they err. 0: every focus is one, as before (docs/control.md).
+    #: followed however much they err. 0: every focus is one, the default (measured not to
+    #: help: docs/control.md, "Keeping the track's first colours").
     measurement_floor: float = 0.0
     #: The floor holds while the track is lost too (its restart needs a cell of the track's
     #: colours); False: a lost track restarts on any focus, as without the floor.
@@ -65,8 +66,9 @@ class AppearanceConfig:
 
     @property
     def identity(self) -> str:
-        """What an evaluation's record names for this model ("appearance", with a floor
-        "appearance/floor1", "appearance/floor1kept" when it holds only for a kept track)."""
+        """What an evaluation's record names for this model: "appearance/anchor0.5" by default,
+        "appearance" without the anchor (as first recorded); a floor adds "/floor1", or
+        "/floor1kept" when it holds only while the track is kept."""
         anchor = f"/anchor{self.anchor:g}" if self.anchor > 0.0 else ""
         if self.measurement_floor <= 0.0:
             return f"appearance{anchor}"

@@ -58,8 +58,8 @@ class ControllerConfig:
     #: While the track is kept, take the focus within its gate, a cell outside it counting as
     #: erring no more than the gate's strongest (`within_gate`): a person erring more elsewhere
     #: then no longer takes the frame from the tracked one. The value weighs the motion prior
-    #: among the gate's cells (0: the strongest of them). None: the view's strongest always
-    #: (docs/control.md, "The focus within the track's gate").
+    #: among the gate's cells (0: the strongest of them). None: the view's strongest always, the
+    #: default (measured worse: docs/control.md, "Keeping the track's first colours").
     focus_in_gate: float | None = None
 
     def __post_init__(self) -> None:

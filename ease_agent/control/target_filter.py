@@ -185,16 +185,20 @@ class TargetFilter:
         predicts its next measurement, before this frame's `update`: what `update`'s gate will
         measure them by."""
         kf = self.kf
-        state = kf.F @ kf.x
-        covariance = kf.H @ (kf.F @ kf.P @ kf.F.T + kf.Q) @ kf.H.T + kf.R
-        innovation = np.asarray(points, dtype=float) - (kf.H @ state)[:, 0]
-        return np.einsum("ni,ni->n", innovation @ np.linalg.inv(covariance), innovation)
+        return self._squared_distances(points, kf.F @ kf.x, kf.F @ kf.P @ kf.F.T + kf.Q)
 
     def _distance(self, point: tuple[float, float]) -> float:
-        """Squared Mahalanobis distance of a measurement from the predicted position."""
-        innovation = np.array(point, dtype=float) - (self.kf.H @ self.kf.x)[:, 0]
-        covariance = self.kf.H @ self.kf.P @ self.kf.H.T + self.kf.R
-        return float(innovation @ np.linalg.solve(covariance, innovation))
+        """Squared Mahalanobis distance of a measurement from the predicted position (after this
+        frame's predict)."""
+        return float(self._squared_distances(np.array([point]), self.kf.x, self.kf.P)[0])
+
+    def _squared_distances(self, points: np.ndarray, state: np.ndarray,
+                           state_covariance: np.ndarray) -> np.ndarray:
+        """Squared Mahalanobis distances of measurements `points` (N x 2) from the state's."""
+        kf = self.kf
+        innovation = np.asarray(points, dtype=float) - (kf.H @ state)[:, 0]
+        covariance = kf.H @ state_covariance @ kf.H.T + kf.R
+        return np.array([float(row @ np.linalg.solve(covariance, row)) for row in innovation])
 
     @property
     def point(self) -> tuple[float, float]:

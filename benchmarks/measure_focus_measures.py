@@ -14,7 +14,8 @@ the `RESTARTS` variants restart a lost track on the next focus (`restart`). The
 the `APPEARANCES` variants weigh the error map's cells by the track's colours before the focus is
 taken (`ControllerConfig.appearance`), the `FLOORS` ones refuse a focus on a cell of less than the
 view's colours as a measurement (`AppearanceConfig.measurement_floor`); the `GATES` variants take
-the focus among the cells within the kept track's gate (`ControllerConfig.focus_in_gate`).
+the focus among the cells within the kept track's gate (`ControllerConfig.focus_in_gate`); the
+`TURNS` variants move the track by the base's own turn (`ControllerConfig.turn_compensation`).
 
 60-s sessions on tuning seeds 1000-1009 (outside the headline table's 0-19); the twin's truth
 scores, nothing reads it while the sessions run. `--headline` runs the chosen variants on the
@@ -29,7 +30,8 @@ variant, read from `docs/results/episodes/`) beside it.
 Writes benchmarks/results/focus_measures-SCENARIO.json, or -headline.json with --headline
 (focus_tracks-... for the `TRACKS` variants alone, focus_restart-... for the `RESTARTS` ones,
 focus_head-... for the `HEADS` ones, focus_appearance-... for the `APPEARANCES` ones,
-focus_floor-... for the `FLOORS` ones, focus_gate-... for the `GATES` ones).
+focus_floor-... for the `FLOORS` ones, focus_gate-... for the `GATES` ones, focus_turn-... for
+the `TURNS` ones).
 """
 
 from __future__ import annotations
@@ -113,11 +115,18 @@ FLOORS: dict[str, dict[str, object]] = {
 GATES: dict[str, dict[str, object]] = {
     "gate_strongest": {"focus_in_gate": 0.0, "appearance": RUNNING_COLOURS},
     "gate_likeliest": {"focus_in_gate": 1.0, "appearance": RUNNING_COLOURS}}
+#: The track moved by the base's turn for the coming frame (`ControllerConfig.turn_compensation`),
+#: on the default measurement, track and colours: alone, and with a track whose motion changes
+#: less readily (`acceleration_std_px` 150 against 400), which the compensation makes possible.
+TURNS: dict[str, dict[str, object]] = {
+    "turn": {"turn_compensation": True},
+    "turn_inertial": {"turn_compensation": True,
+                      "target_filter": TargetFilterConfig(acceleration_std_px=150.0)}}
 #: Every variant but the `APPEARANCES` was measured before the colour model (`appearance`, the
 #: default since): they run without it, as they were recorded.
 BEFORE_APPEARANCE = {name: {"appearance": None, **options}
                      for name, options in (MEASURES | TRACKS | RESTARTS | HEADS).items()}
-VARIANTS = BEFORE_APPEARANCE | APPEARANCES | FLOORS | GATES
+VARIANTS = BEFORE_APPEARANCE | APPEARANCES | FLOORS | GATES | TURNS
 
 
 @functools.lru_cache(maxsize=1)
@@ -179,7 +188,8 @@ def headline(variants: list[str], workers: int) -> dict[str, object]:
 def family(variants: list[str]) -> str:
     """The results file's name: the track and head variants alone have their own."""
     groups = (("focus_tracks", TRACKS), ("focus_restart", RESTARTS), ("focus_head", HEADS),
-              ("focus_appearance", APPEARANCES), ("focus_floor", FLOORS), ("focus_gate", GATES))
+              ("focus_appearance", APPEARANCES), ("focus_floor", FLOORS), ("focus_gate", GATES),
+              ("focus_turn", TURNS))
     for name, group in groups:
         if set(variants) <= set(group):
             return name

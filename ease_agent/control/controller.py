@@ -61,6 +61,11 @@ class ControllerConfig:
     #: among the gate's cells (0: the strongest of them). None: the view's strongest always, the
     #: default (measured worse: docs/control.md, "Keeping the track's first colours").
     focus_in_gate: float | None = None
+    #: Without a head the camera turns with the base: move the Kalman track (and its candidate)
+    #: to where the base's turn for the coming frame will show a still point
+    #: (`head.column_after_pan`), so the track's velocity is the target's own motion and not the
+    #: robot's. Off: the constant-velocity model takes the robot's turn as the target's motion.
+    turn_compensation: bool = False
 
     def __post_init__(self) -> None:
         if self.steer not in ("policy", "focus"):
@@ -82,7 +87,8 @@ class ControllerConfig:
         restart = "/restart" if self.target_filter.restart_when_lost else ""
         appearance = f"/{self.appearance.identity}" if self.appearance is not None else ""
         gate = f"/gate{self.focus_in_gate:g}" if self.focus_in_gate is not None else ""
-        return f"{self.focus_measure}/{self.focus_smoothing:g}{restart}{appearance}{gate}"
+        turn = "/turn" if self.turn_compensation and self.head is None else ""
+        return f"{self.focus_measure}/{self.focus_smoothing:g}{restart}{appearance}{gate}{turn}"
 
 
 def within_gate(error: torch.Tensor, target: TargetFilter, width: int, height: int, tau: float,
@@ -139,6 +145,8 @@ class EaseController:
         self._smoothed: torch.Tensor | None = None
         self.head = HeadController(self.config.head) if self.config.head is not None else None
         self.appearance: AppearanceModel | None = None
+        #: The base's turn for the coming frame the track was moved by (`turn_compensation`).
+        self._compensated_turn = 0.0
 
     def reset(self) -> None:
         """A new episode: forget the sequence, keep what was learnt."""
@@ -187,6 +195,8 @@ class EaseController:
         if searching:
             action = INDEX["turn_left"] if self.target.point[0] < width / 2 else INDEX["turn_right"]
         pan = self._point_head(action, width)
+        self._compensated_turn = 0.0  # a new frame's turn
+        self._compensate_turn(self.primitives[action].angular * self.config.target_filter.dt)
         return Decision(action, self.primitives[action], result, searching, pan,
                         focus.point if focus else None)
 
@@ -206,13 +216,28 @@ class EaseController:
             self._smoothed = None
         return self.head.pan
 
+    def _compensate_turn(self, turn: float) -> None:
+        """The base will turn by `turn` (rad, left positive) before the next frame: with
+        `turn_compensation` and no head, the track moves to where a still point will be seen
+        then (the camera turns with the base), less what it was already moved by this frame."""
+        if not self.config.turn_compensation or self.head is not None or self.target is None:
+            return
+        extra, width = turn - self._compensated_turn, self.target.width
+        self._compensated_turn = turn
+        if extra:
+            self.target.camera_panned(lambda x: column_after_pan(x, width, extra))
+
     def base_commanded(self, angular: float, head_moves: bool = True) -> None:
         """The base was sent `angular` (rad/s) for the coming frame instead of the decision's
         primitive's (the live command filter ramps and holds): the head's reflex turns against
         what the base will do. `head_moves` False: the head's command is not sent either (the
         agent holds the robot), so the decision's head step is undone, and the track's move with
-        it. Without a head, nothing."""
-        if self.head is None or self.target is None:
+        it. Without a head, the track's turn compensation (`turn_compensation`) is corrected to
+        the turn the base was sent."""
+        if self.head is None:
+            self._compensate_turn(angular * self.config.target_filter.dt)
+            return
+        if self.target is None:
             return
         if head_moves:
             self.head.base_turned(angular * self.config.target_filter.dt)

@@ -11,6 +11,7 @@ and the status says why the agent is holding. On shutdown it publishes a stop, t
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from dataclasses import dataclass, field
@@ -26,10 +27,10 @@ from ease_agent.control.command_filter import (
     FilteredCommand,
     FilterInputs,
 )
-from ease_agent.control.controller import ControllerConfig, EaseController
+from ease_agent.control.controller import ControllerConfig, Decision, EaseController
 from ease_agent.models import DEFAULT_CHECKPOINT
-from ease_agent.perception.pipeline import PerceptionResult
 from ease_agent.perception.publishing import PerceptionPublisher
+from ease_agent.review.sample import ReviewSample
 from ease_agent.runtime.adaptation import OnlineAdaptation
 from ease_agent.runtime.frames import SequenceCounter, UnusableFrame, frame_to_rgb
 from ease_agent.runtime.offpath import OffPathWorker
@@ -96,13 +97,15 @@ class EaseAgent:
                               if config.controller.head is not None else None)
         self.status = node.publisher(Topic.AGENT_STATUS)
         self.results = PerceptionPublisher(node)
-        self.rerun: OffPathWorker[tuple[PerceptionResult, np.ndarray, int, float | None]] | None = None
+        self.rerun: OffPathWorker[ReviewSample] | None = None
         if config.rerun is not None:
-            from ease_agent.perception.rerun_log import RerunLog
+            from ease_agent.review.agent_log import RerunLog
 
-            rerun_log = RerunLog(config.rerun, privacy=config.privacy)
+            detector = self.perception.config.detector
+            ceiling = math.log(detector.window) if detector.kind == "entropy" else None
+            rerun_log = RerunLog(config.rerun, privacy=config.privacy, entropy_ceiling=ceiling)
             self._rerun_log = rerun_log
-            self.rerun = OffPathWorker("rerun-log", lambda item: rerun_log.log(*item), capacity=64)
+            self.rerun = OffPathWorker("rerun-log", rerun_log.log, capacity=64)
         self.adaptation = OnlineAdaptation(self.perception.predictor) if config.learn_online else None
         self.action = "stop"
         self.holding_reason = "waiting for the first camera frame"
@@ -155,7 +158,7 @@ class EaseAgent:
         self._point_head()
         self.counters.latencies_ms.append((time.time_ns() - frame.header.stamp_ns) / 1e6)
         self.counters.processed += 1
-        self._after_command(decision.perception, image, frame)
+        self._after_command(decision, sent, image, frame)
 
     def _command(self, linear: float, angular: float, now: float) -> FilteredCommand:
         command = self.command_filter.apply(linear, angular, self.inputs, now, self.config.tick_s)
@@ -173,11 +176,15 @@ class EaseAgent:
             return
         self.head_commands.publish(PanTiltCommand(pan=head.pan, tilt=head.config.tilt_rad))
 
-    def _after_command(self, result: PerceptionResult, image: np.ndarray, frame: RawImage) -> None:
+    def _after_command(self, decision: Decision, sent: FilteredCommand, image: np.ndarray,
+                       frame: RawImage) -> None:
         """Everything that may wait until the command is out."""
+        result = decision.perception
         self.results.publish(result, frame.header.stamp_ns, frame.header.seq)
         if self.rerun is not None:
-            self.rerun.submit((result, image, frame.header.stamp_ns, self.perception.detector.last_signal))
+            self.rerun.submit(ReviewSample(result, image, frame.header.stamp_ns,
+                                           self.perception.detector.last_signal, decision.primitive.name,
+                                           decision.action, sent.linear, sent.angular))
         if self.adaptation is not None:
             self.adaptation.offer()
 

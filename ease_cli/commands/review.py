@@ -1,19 +1,25 @@
 """`ease review FILE...`: open sessions in Rerun. An `.rrd` (the agent's log) opens as it is; an
-`.mcap` (a bus recording) is converted to `.rrd` first with Rerun's MCAP support (foxglove images
-become images; the JSON topics come along as Rerun's raw MCAP data); a damaged or unfinished
-recording is refused with the salvage command, and a conversion has a time limit. With a display the native
-viewer opens; without one (or with `--web`) Rerun's web viewer is served on 127.0.0.1."""
+`.mcap` (a bus recording) is converted to `.rrd` first with the registry's own decoding
+(`ease_agent.review.bus_log`: poses on a top-down map, the true box over the camera, velocities
+and sensors as plots, true action changes beside the boundaries), under the agent log's recording
+id, so the two open as one recording on one timeline. A damaged or unfinished recording is refused
+with the salvage command, and a conversion has a time limit. With a display the native viewer
+opens; without one (or with `--web`) the files are served over plain HTTP on 127.0.0.1 and the
+address printed opens them in Rerun's web viewer (`ease_agent.review.serving` says why not Rerun's
+gRPC proxy)."""
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import signal
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
+from ease_agent.review import layout
+from ease_agent.review.rerun_tool import rerun_cli, run_bounded
 from ease_cli.options import UsageError
 
 
@@ -22,99 +28,134 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--web", action="store_true",
                         help="serve the web viewer even where there is a display")
     parser.add_argument("--web-port", type=int, default=9090, help="the web viewer's HTTP port (127.0.0.1)")
-    parser.add_argument("--grpc-port", type=int, default=9876, help="the viewer's data port (127.0.0.1)")
+    parser.add_argument("--file-port", "--grpc-port", type=int, default=9876,
+                        help="the port the .rrd files are served from for the web viewer (127.0.0.1; 0: any)")
     parser.add_argument("--convert-only", action="store_true",
                         help="convert .mcap files to .rrd, print their paths and exit")
     parser.add_argument("--convert-timeout", type=float, metavar="S",
                         help="give up converting one .mcap after S seconds (default: 60 s plus 1 s "
-                             "per 10 MB of the file)")
+                             "per MB of the file)")
 
 
-def rerun_cli() -> str:
-    """The rerun executable of the installed rerun-sdk (the version the .rrd files were written with)."""
-    beside = Path(sys.executable).parent / "rerun"
-    return str(beside) if beside.is_file() else "rerun"
+@dataclass(frozen=True)
+class Identity:
+    """The recording the files of one review share (the agent log's, where one is given)."""
+
+    application_id: str
+    recording_id: str | None  # None: each .mcap its own (its file name)
+    has_blueprint: bool  # an agent log is among the files, with its layout
+
+
+def identity_of(rrds: list[Path]) -> Identity:
+    if not rrds:
+        return Identity(layout.APPLICATION, None, False)
+    import rerun as rr
+
+    try:
+        recordings = rr.chunk.RrdReader(rrds[0]).recordings()
+    except Exception as exc:  # whatever Rerun's reader raises for a file it cannot read
+        raise UsageError(f"{rrds[0]} is not a readable .rrd file ({type(exc).__name__}: {exc})") from None
+    if not recordings:
+        raise UsageError(f"{rrds[0]} holds no recording")
+    return Identity(recordings[0].application_id, recordings[0].recording_id, True)
 
 
 def convert_timeout(mcap: Path) -> float:
-    """How long a conversion may take: Rerun converted 270 MB/s here (214 MB in 0.8 s); a 10 MB/s
-    floor leaves room for a slow machine, and a converter stuck on a bad file is still stopped."""
-    return 60.0 + mcap.stat().st_size / 10e6
+    """How long a conversion may take: ours converted a 60-s session's 60 MB in about 15 s here; a
+    1 MB/s floor leaves room for a slow machine, and a converter stuck on a bad file is still stopped."""
+    return 60.0 + mcap.stat().st_size / 1e6
 
 
-def convert(mcap: Path, timeout: float | None = None) -> Path:
+def convert(mcap: Path, timeout: float | None = None, identity: Identity | None = None) -> Path:
     from firmware_bridge.record.mcap_file import RecordingError, check_readable
 
+    identity = identity or Identity(layout.APPLICATION, None, False)
+    recording_id = identity.recording_id or mcap.stem
     rrd = mcap.with_suffix(".rrd")
-    if rrd.is_file() and rrd.stat().st_mtime >= mcap.stat().st_mtime:
-        return rrd  # converted (and so checked) before, and the recording has not changed since
+    if rrd.is_file() and rrd.stat().st_mtime >= mcap.stat().st_mtime and _recording_id(rrd) == recording_id:
+        return rrd  # converted (and so checked) before for this review, and unchanged since
     try:
-        # Refused here, a damaged file never reaches Rerun's converter, which can spin on one.
+        # Refused here, a damaged file never reaches the converter.
         check_readable(mcap)
     except RecordingError as exc:
         raise UsageError(str(exc)) from None
     timeout = convert_timeout(mcap) if timeout is None else timeout
     partial = rrd.with_suffix(".rrd.part")  # renamed into place only when the conversion succeeded
+    command = [sys.executable, "-m", "ease_agent.review.bus_log", str(mcap), str(partial),
+               "--application-id", identity.application_id, "--recording-id", recording_id]
+    if identity.has_blueprint:
+        command.append("--beside-agent-log")
     try:
-        returncode, stderr = run_bounded([rerun_cli(), "mcap", "convert", str(mcap), "-o", str(partial)],
-                                          timeout)
+        returncode, stderr = run_bounded(command, timeout)
     except OSError as exc:
         partial.unlink(missing_ok=True)
-        raise UsageError(f"Rerun could not convert {mcap}: {exc}") from None
+        raise UsageError(f"could not convert {mcap}: {exc}") from None
     except subprocess.TimeoutExpired:
         partial.unlink(missing_ok=True)
-        raise UsageError(f"Rerun did not finish converting {mcap} within {timeout:g} s and was stopped; "
+        raise UsageError(f"converting {mcap} did not finish within {timeout:g} s and was stopped; "
                          "--convert-timeout S gives it longer") from None
     if returncode != 0:
         partial.unlink(missing_ok=True)
-        raise UsageError(f"Rerun could not convert {mcap}: {stderr.strip()[-500:]}")
+        raise UsageError(f"could not convert {mcap}: {stderr.strip()[-500:]}")
     partial.replace(rrd)
     return rrd
 
 
-def run_bounded(command: list[str], timeout: float) -> tuple[int, str]:
-    """(exit status, stderr) of `command`, killed with all its children after `timeout` s: `rerun`
-    is a launcher that runs the converter as a child, and killing only the launcher (as
-    subprocess.run's timeout does) would leave the converter spinning."""
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                               start_new_session=True)
+def _recording_id(rrd: Path) -> str | None:
+    import rerun as rr
+
     try:
-        _, stderr = process.communicate(timeout=timeout)
-    except BaseException:  # the timeout, or Ctrl-C: the converter goes too
-        with contextlib.suppress(ProcessLookupError):  # the group may be gone already
-            os.killpg(process.pid, signal.SIGKILL)
-        process.communicate()
-        raise
-    return process.returncode, stderr
+        recordings = rr.chunk.RrdReader(rrd).recordings()
+    except Exception:  # an unreadable earlier conversion is converted again
+        return None
+    return recordings[0].recording_id if recordings else None
 
 
 def run(args: argparse.Namespace, bus: object) -> int:
     if args.convert_timeout is not None and not args.convert_timeout > 0:
         raise UsageError("--convert-timeout must be positive")
-    opened = []
     for path in args.files:
         if not path.is_file():
             raise UsageError(f"{path} does not exist")
-        if path.suffix == ".mcap":
-            opened.append(convert(path, args.convert_timeout))
-        elif path.suffix == ".rrd":
-            opened.append(path)
-        else:
+        if path.suffix not in (".rrd", ".mcap"):
             raise UsageError(f"{path}: ease review opens .rrd and .mcap files")
+    rrds = [path for path in args.files if path.suffix == ".rrd"]
+    identity = identity_of(rrds)
+    # The agent's logs first: the viewer shows the recording it reads first.
+    mcaps = [path for path in args.files if path.suffix == ".mcap"]
+    opened = rrds + [convert(path, args.convert_timeout, identity) for path in mcaps]
     if args.convert_only:
-        for path in opened:
+        for path in opened[len(rrds):]:
             print(path)
         return 0
     display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-    command = [rerun_cli(), *(str(p) for p in opened)]
     if args.web or not display:
-        command[1:1] = ["--web-viewer", "--bind", "127.0.0.1", "--web-viewer-port", str(args.web_port),
-                        "--port", str(args.grpc_port)]
-        print(f"ready: serving {', '.join(map(str, opened))} at http://127.0.0.1:{args.web_port} "
-              "(open it in a browser on this machine, or forward the port over ssh); Ctrl-C stops",
-              flush=True)
-    else:
-        print(f"ready: opening {', '.join(map(str, opened))} in the Rerun viewer", flush=True)
+        return _serve_web(opened, args.web_port, args.file_port)
+    print(f"ready: opening {', '.join(map(str, opened))} in the Rerun viewer", flush=True)
+    return _run_viewer([rerun_cli(), *(str(p) for p in opened)])
+
+
+def _serve_web(files: list[Path], web_port: int, file_port: int) -> int:
+    from ease_agent.review.serving import FileServer, viewer_address
+
+    try:
+        server = FileServer(files, file_port)
+    except OSError as exc:
+        raise UsageError(f"cannot serve the files on 127.0.0.1:{file_port} ({exc.strerror}); "
+                         "--file-port PORT picks another (0: any free one)") from None
+    try:
+        # Given http addresses, rerun hosts only the viewer's page: no gRPC server, no data held.
+        command = [rerun_cli(), *server.urls, "--web-viewer", "--bind", "127.0.0.1",
+                   "--web-viewer-port", str(web_port)]
+        print(f"ready: open {viewer_address(web_port, server.urls)} in a browser on this machine "
+              f"(or forward ports {web_port} and {server.port} over ssh); serving "
+              f"{', '.join(map(str, files))}; Ctrl-C stops", flush=True)
+        return _run_viewer(command)
+    finally:
+        server.close()
+
+
+def _run_viewer(command: list[str]) -> int:
     # Its own process group: `rerun` is a launcher that starts the viewer binary as a child, and
     # stopping only the launcher would leave the viewer serving.
     try:

@@ -9,7 +9,8 @@ from rrd import printed, verified
 
 from ease_agent.perception.boundaries import DetectorConfig
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
-from ease_agent.perception.rerun_log import RerunLog
+from ease_agent.review.agent_log import RerunLog
+from ease_agent.review.sample import ReviewSample
 
 
 def write_log(path: Path, frames, privacy: bool) -> None:
@@ -18,7 +19,8 @@ def write_log(path: Path, frames, privacy: bool) -> None:
     log = RerunLog(path, privacy=privacy)
     for i, frame in enumerate(frames[:24]):
         result = perception.step(frame, stamp_ns=1_700_000_000_000_000_000 + i * 33_333_333)
-        log.log(result, frame, 1_700_000_000_000_000_000 + i * 33_333_333, perception.detector.last_signal)
+        log.log(ReviewSample(result, frame, 1_700_000_000_000_000_000 + i * 33_333_333,
+                             perception.detector.last_signal, "forward", 1, 0.2, 0.0))
     log.close()
 
 
@@ -27,7 +29,9 @@ def test_the_rrd_reads_back_and_respects_privacy(tmp_path: Path, twin_frames, pr
     path = tmp_path / "agent.rrd"
     write_log(path, twin_frames, privacy)
     text = printed(path)
-    for entity in ("curves/L_E", "curves/H_t", "camera/attention", "cell_error"):
+    for entity in ("curves/L_E", "curves/H_t", "camera/attention", "cell_error", "control/primitive",
+                   "control/sent/linear"):
         assert entity in text, entity
     assert ("camera/image" in text) is (not privacy)
+    assert ("camera/notice" in text) is privacy  # says the camera is not recorded
     assert verified(path)

@@ -24,7 +24,7 @@ from mcap.stream_reader import breakup_chunk
 from samples import gradient_image, sample_messages
 from waiting import wait_for
 
-from ease_cli.commands.review import run_bounded
+from ease_agent.review.rerun_tool import run_bounded
 from firmware_bridge.bus.messages import Header, RawImage
 from firmware_bridge.bus.topics import Topic, spec
 from firmware_bridge.record.mcap_file import SESSION_METADATA, McapFile, is_finished
@@ -235,7 +235,7 @@ def test_a_conversion_that_runs_too_long_is_stopped_with_a_clear_error(spawn, se
     copy.write_bytes(good.read_bytes())
     slow = spawn("review", str(copy), "--convert-only", "--convert-timeout", "0.05", ease=True)
     assert slow.process.wait(60) == 2
-    assert f"Rerun did not finish converting {copy} within 0.05 s" in slow.stderr_text()
+    assert f"converting {copy} did not finish within 0.05 s" in slow.stderr_text()
     assert "Traceback" not in slow.stderr_text() and not list(tmp_path.glob("*.rrd*"))
     enough = spawn("review", str(copy), "--convert-only", ease=True)  # the same file, with time
     assert enough.process.wait(120) == 0, enough.stderr_text()

@@ -7,6 +7,7 @@ import json
 import re
 import signal
 import time
+import urllib.error
 import urllib.request
 from pathlib import Path
 
@@ -16,7 +17,9 @@ from rrd import printed, verified
 from samples import sample_messages
 from waiting import wait_for
 
+from ease_agent.review import layout
 from firmware_bridge.bus.messages import Header
+from firmware_bridge.bus.profiles import free_port
 from firmware_bridge.bus.qos import Congestion
 from firmware_bridge.bus.topics import Topic, spec
 from firmware_bridge.record.mcap_file import CHUNK_BYTES, SESSION_METADATA, McapFile, is_finished
@@ -227,12 +230,24 @@ def test_a_recording_replays_with_its_timing_and_opens_in_rerun(spawn, bus_port,
     assert review.process.wait(120) == 0, review.stderr_text()
     rrd = Path(review.lines[-1])
     assert rrd.suffix == ".rrd" and rrd.stat().st_size > 0
-    assert verified(rrd) and "camera/color" in printed(rrd)
+    # Converted with the registry's decoding into typed entities: the camera, the twin's truth on the
+    # top-down map, the velocities as plots (not Rerun's MCAP import of opaque messages).
+    text = printed(rrd)
+    assert verified(rrd)
+    for entity in (layout.CAMERA_IMAGE, layout.MAP_ROBOT, layout.MAP_TARGET, layout.ODOMETRY_LINEAR,
+                   layout.IN_VIEW):
+        assert entity in text, entity
+    assert "message_log_time" not in text
 
-    web, grpc = bus_port + 1, bus_port + 2
-    viewer = spawn("review", str(rrd), "--web", "--web-port", str(web), "--grpc-port", str(grpc), ease=True)
+    web, files = free_port(), free_port()
+    viewer = spawn("review", str(rrd), "--web", "--web-port", str(web), "--file-port", str(files), ease=True)
     viewer.wait_ready(30)
-    assert f"http://127.0.0.1:{web}" in viewer.lines[0]
+    assert f"http://127.0.0.1:{web}/?url=http%3A%2F%2F127.0.0.1%3A{files}%2F0%2F{rrd.name}" in viewer.lines[0]
+    with urllib.request.urlopen(f"http://127.0.0.1:{files}/0/{rrd.name}", timeout=10) as served:
+        assert served.read() == rrd.read_bytes()  # the file itself, over plain HTTP
+    for other in (f"/0/{rrd.name}/..", "/1/x.rrd", "/"):  # nothing but the named files
+        with pytest.raises(urllib.error.HTTPError):
+            urllib.request.urlopen(f"http://127.0.0.1:{files}{other}", timeout=10)
     assert wait_for(lambda: _serves(f"http://127.0.0.1:{web}/"), timeout=30)
     assert viewer.terminate(20) is not None
     assert wait_for(lambda: not _serves(f"http://127.0.0.1:{web}/"), timeout=20)  # the viewer went too

@@ -10,8 +10,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from firmware_bridge.bus.topics import CAMERA_FPS
+
 RESULTS = Path(__file__).parent / "results"
-CAMERA_FPS = 30.0
 
 
 def twin_frames(count: int, scenario: str = "room", seed: int = 0, size: int = 224) -> list[Any]:

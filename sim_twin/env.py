@@ -16,11 +16,10 @@ import numpy as np
 
 from ease_agent.control.primitives import PRIMITIVES, Primitive
 from ease_agent.evaluation.tracking import LOST_REWARD, LOST_STEPS, MAX_STEPS
+from firmware_bridge.bus.topics import FRAME_S
 from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
 from sim_twin import scenarios
 from sim_twin.world import TwinWorld, WorldConfig
-
-FRAME_S = 1.0 / 30.0
 
 
 class EaseTrackEnv(gym.Env):

@@ -39,7 +39,7 @@ from firmware_bridge.bus.messages import (
     RawImage,
 )
 from firmware_bridge.bus.node import Node
-from firmware_bridge.bus.topics import Topic
+from firmware_bridge.bus.topics import CAMERA_FPS, Topic
 from firmware_bridge.protocols.kobuki.kinematics import WHEEL_RADIUS_M, WHEELBASE_M, velocity_to_wheels
 from sim_twin.devices import TwinDevices
 from sim_twin.world import TICK_S, TwinWorld, WorldConfig
@@ -50,7 +50,7 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class TwinConfig:
     world: WorldConfig = field(default_factory=WorldConfig)
-    fps: float = 30.0
+    fps: float = CAMERA_FPS
     lockstep: bool = False
     limits: BaseLimits = field(default_factory=BaseLimits)
     #: Device mode: back emulated firmware on these device paths instead of publishing the base

@@ -1,1 +1,1 @@
-"""LoCoBot drivers: Kobuki or CANopen base, Dynamixel arm and pan/tilt, camera (their issue)."""
+"""LoCoBot drivers: Kobuki or CANopen base, Dynamixel arm and pan/tilt, camera."""

@@ -20,6 +20,7 @@ from typing import Any, Protocol
 
 from drivers.locobot.robots import MODELS
 from drivers.locobot.safety import LIMIT_RANGES, BaseLimits, Range, is_real
+from firmware_bridge.bus.topics import CAMERA_FPS
 from firmware_bridge.links.serial import BAUD_RATES
 
 KOBUKI_UDEV_HINT = ("Install the Kobuki udev rule (docs/hardware.md) so that /dev/kobuki exists, "
@@ -73,7 +74,7 @@ class CameraConfig:
     source: str | int = 0
     width: int = 640
     height: int = 480
-    fps: float = 30.0
+    fps: float = CAMERA_FPS
     #: "raw" publishes camera/color (foxglove.RawImage); "jpeg" publishes camera/color_jpeg.
     encoding: str = "raw"
     jpeg_quality: int = 80

@@ -1,1 +1,2 @@
-"""EASE control: the Q-network, rewards, and (with their issue) learning and the command filter."""
+"""EASE control: motion primitives, the Q-network, rewards, learning, the target and command
+filters, steering."""

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 from drivers.locobot.robots import LOCOBOT_WX250S
 from ease_agent.control.steering import bearing_of, focal_px
+from firmware_bridge.bus.topics import FRAME_S
 
 _PAN = next(j for j in LOCOBOT_WX250S.joints if j.name == "pan")
 
@@ -45,7 +46,7 @@ class HeadConfig:
     #: The pan range used, within the servo's own limits (+-90 deg on the LoCoBot).
     pan_limits_rad: tuple[float, float] = field(default_factory=lambda: (_PAN.min_rad, _PAN.max_rad))
     tilt_rad: float = 0.0  # level
-    dt: float = 1.0 / 30.0
+    dt: float = FRAME_S
 
     def __post_init__(self) -> None:
         low, high = self.pan_limits_rad

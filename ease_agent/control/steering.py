@@ -13,6 +13,7 @@ import numpy as np
 from drivers.locobot.robots import D435_HEIGHT_M, D435_HFOV_DEG
 from ease_agent.control.primitives import PRIMITIVES, Primitive
 from ease_agent.evaluation.tracking import EXPECTED_DISTANCE_M  # d*: the distance the reward asks for
+from firmware_bridge.bus.topics import FRAME_S
 
 
 @dataclass(frozen=True)
@@ -26,7 +27,7 @@ class PidGains:
 class PidConfig:
     turn: PidGains = field(default_factory=lambda: PidGains(kp=2.0, kd=0.2))  # rad/s per rad of bearing
     advance: PidGains = field(default_factory=lambda: PidGains(kp=0.6))  # m/s per m beyond d*
-    dt: float = 1.0 / 30.0
+    dt: float = FRAME_S
     #: Advance only with the target within this of the optical axis; turn in place otherwise.
     advance_within_deg: float = 20.0
 

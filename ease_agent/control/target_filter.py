@@ -31,10 +31,12 @@ import torch
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 
+from firmware_bridge.bus.topics import FRAME_S
+
 
 @dataclass(frozen=True)
 class TargetFilterConfig:
-    dt: float = 1 / 30  # s between frames
+    dt: float = FRAME_S  # s between frames
     #: alpha counts as focused when its peak is at least this many times the uniform 1/49.
     focused_peak_ratio: float = 3.0
     measurement_std_px: float = 12.0  # half a grid cell at 224 px

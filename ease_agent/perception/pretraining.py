@@ -31,10 +31,10 @@ import torchvision
 from ease_agent.control.primitives import PRIMITIVES
 from ease_agent.optim import adam
 from ease_agent.perception.encoder import IMAGENET_MEAN, IMAGENET_STD
+from firmware_bridge.bus.topics import FRAME_S
 from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
 
 log = logging.getLogger(__name__)
-FRAME_S = 1.0 / 30.0
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,7 @@ from ease_agent.runtime.offpath import OffPathWorker
 from firmware_bridge.bus.estop import EstopIntake, EstopLatch
 from firmware_bridge.bus.messages import AgentState, AgentStatus, PanTiltCommand, RawImage, VelocityCommand
 from firmware_bridge.bus.node import Node
-from firmware_bridge.bus.topics import Topic
+from firmware_bridge.bus.topics import FRAME_S, Topic
 
 log = logging.getLogger(__name__)
 
@@ -54,7 +54,7 @@ class AgentConfig:
     privacy: bool = True  # no camera images in the Rerun log (keyframes stay)
     #: Nodes that drive the base; the agent stops commanding motion when none of them is alive.
     base_nodes: tuple[str, ...] = ("base_driver", "twin", "emulated_robot")
-    tick_s: float = 1 / 30  # the loop's period when no frame arrives
+    tick_s: float = FRAME_S  # the loop's period when no frame arrives
     status_every_s: float = 1.0
     threads: int | None = None
     #: The encoder's backend: ONNX Runtime by default (1.8x faster here, equal within tolerance).

@@ -130,6 +130,11 @@ class TopicSpec:
                                                  f"{str(exc)[:200]})") from None
 
 
+#: The camera's nominal frame rate, and so the period every per-frame model assumes: the agent's
+#: loop and filters, the twin's step, the training environments, the camera driver's default.
+CAMERA_FPS = 30.0
+FRAME_S = 1.0 / CAMERA_FPS
+
 _CAMERA = QoS(Priority.DATA, Congestion.DROP)
 _STREAM = QoS(Priority.DATA_HIGH, Congestion.DROP)
 #: Motor commands go above camera frames, express; DROP because a stale command is worse than
@@ -139,13 +144,13 @@ _EVENT = QoS(Priority.DATA_HIGH, Congestion.BLOCK)
 _INFO = QoS(Priority.DATA_LOW, Congestion.DROP)
 
 REGISTRY: tuple[TopicSpec, ...] = (
-    TopicSpec(Topic.CAMERA_COLOR, RawImage, _CAMERA, Role.CAMERA, 30.0,
+    TopicSpec(Topic.CAMERA_COLOR, RawImage, _CAMERA, Role.CAMERA, CAMERA_FPS,
               "Colour frames, uncompressed (foxglove.RawImage, rgb8)."),
-    TopicSpec(Topic.CAMERA_COLOR_JPEG, CompressedImage, _CAMERA, Role.CAMERA, 30.0,
+    TopicSpec(Topic.CAMERA_COLOR_JPEG, CompressedImage, _CAMERA, Role.CAMERA, CAMERA_FPS,
               "Colour frames as JPEG (foxglove.CompressedImage), for recording and remote viewing."),
     TopicSpec(Topic.CAMERA_STATUS, DriverStatus, _INFO, Role.CAMERA, 1.0,
               "Camera driver health: measured frame rate, reconnects, faults."),
-    TopicSpec(Topic.BASE_CMD_VEL, VelocityCommand, _COMMAND, Role.AGENT, 30.0,
+    TopicSpec(Topic.BASE_CMD_VEL, VelocityCommand, _COMMAND, Role.AGENT, CAMERA_FPS,
               "Velocity command for the base; the driver stops it when these stop for 0.5 s."),
     TopicSpec(Topic.BASE_ODOMETRY, Odometry, _STREAM, Role.BASE, 50.0,
               "Pose and velocity from the wheel encoders, heading from the gyro."),

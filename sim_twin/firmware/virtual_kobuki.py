@@ -135,10 +135,6 @@ class VirtualKobuki(EmulatedDevice):
             elif isinstance(command, k.GetControllerGain):
                 self._pending_extra |= 0x1_0000  # our own marker: send Controller Info next
 
-    @property
-    def parser_stats(self) -> k.ParserStats:
-        return self._parser.stats
-
     def _feedback_packet(self, r: KobukiReadings) -> bytes:
         c = self.config
         basic = k.BasicSensorData(

@@ -149,9 +149,6 @@ class DynamixelBus:
     def sync_write(self, address: int, length: int, data: Mapping[int, bytes]) -> None:
         self.write_no_reply(p.sync_write_packet(address, length, data))
 
-    def bulk_write(self, writes: Iterable[tuple[int, int, bytes]]) -> None:
-        self.write_no_reply(p.bulk_write_packet(writes))
-
     def sync_read(self, address: int, length: int, ids: Iterable[int]) -> dict[int, bytes]:
         id_list = list(ids)
         replies = self.transact(p.sync_read_packet(address, length, id_list), id_list, length,

@@ -15,7 +15,6 @@ EEPROM_END = 64
 TICKS_PER_REVOLUTION = 4096
 CENTRE_TICKS = 2048
 RPM_PER_VELOCITY_UNIT = 0.229
-VOLTS_PER_UNIT = 0.1
 
 # Bus Watchdog (98), from the ROBOTIS e-manual (X-series control table, "Bus Watchdog"): with
 # torque on, a servo that receives no instruction packet for value x 20 ms stops, sets the item
@@ -180,15 +179,6 @@ def rad_s_to_velocity_units(rad_s: float) -> int:
 def current_units_to_amperes(units: int) -> float:
     """XM430 Present/Goal Current: 2.69 mA per unit."""
     return units * 2.69e-3
-
-
-def load_units_to_percent(units: int) -> float:
-    """XL430 Present Load: 0.1 % of the maximum torque per unit."""
-    return units * 0.1
-
-
-def voltage_units_to_volts(units: int) -> float:
-    return units * VOLTS_PER_UNIT
 
 
 def u32(value: int) -> bytes:

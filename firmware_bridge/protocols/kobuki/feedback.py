@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 # Units from the reference (kobuki_core).
-GYRO_DEG_S_PER_DIGIT = 0.00875
 BATTERY_CAPACITY_V = 16.5
 BATTERY_LOW_V = 14.0
 BATTERY_DANGEROUS_V = 13.2
@@ -117,10 +116,6 @@ class Inertial:
     def angle_rad(self) -> float:
         return math.radians(self.angle_centideg / 100.0)
 
-    @property
-    def angle_rate_rad_s(self) -> float:
-        return math.radians(self.angle_rate_centideg_s / 100.0)
-
 
 @dataclass(frozen=True)
 class CliffSensors:
@@ -215,12 +210,6 @@ class RawGyro:
     def data(self) -> bytes:
         flat = [v for sample in self.samples for v in sample]
         return bytes([self.frame_id, len(flat)]) + struct.pack(f"<{len(flat)}H", *flat)
-
-    def rates_deg_s(self) -> list[tuple[float, float, float]]:
-        """Each sample as signed rates (the uint16 fields carry two's-complement values)."""
-        def signed(v: int) -> float:
-            return (v - 65536 if v >= 32768 else v) * GYRO_DEG_S_PER_DIGIT
-        return [(signed(x), signed(y), signed(z)) for x, y, z in self.samples]
 
 
 @dataclass(frozen=True)

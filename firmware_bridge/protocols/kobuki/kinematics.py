@@ -9,8 +9,6 @@ from firmware_bridge.protocols.kobuki.feedback import BasicSensorData
 
 WHEEL_RADIUS_M = 0.035
 WHEELBASE_M = 0.23
-TICKS_PER_METRE = 11724.41658
-METRES_PER_TICK = 0.000085292090497737556558
 RADIANS_PER_TICK = 0.002436916871  # wheel rotation per tick
 MAX_LINEAR_M_S = 0.70
 MAX_ANGULAR_RAD_S = math.radians(180.0)

@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import figure, finish
+from common import cpu_seconds, figure, finish
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "support"))
 from samples import sample_messages  # noqa: E402 - the same valid messages the tests use
@@ -106,11 +106,6 @@ def _rss_mb(pid: int) -> float:
     return 0.0
 
 
-def _cpu_s(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
 def missing_sequences(path: Path, sent: dict[str, int], at_most: int = 20) -> dict[str, list[int]]:
     """Which sequence numbers of each topic that lost messages are not in the recording (each
     publisher numbers from 0), so a loss can be placed: at the start, the end, or spread."""
@@ -136,13 +131,13 @@ def live(seconds: float) -> dict[str, object]:
         assert publisher.stdout is not None and publisher.stdout.readline().startswith("ready")
         memory: list[tuple[float, float]] = []
         started = time.monotonic()
-        cpu_start = _cpu_s(recorder.pid)
+        cpu_start = cpu_seconds(recorder.pid)
         while publisher.poll() is None:
             memory.append((time.monotonic() - started, _rss_mb(recorder.pid)))
             time.sleep(1.0)
         sent = json.loads(publisher.stdout.read().strip().splitlines()[-1])
         time.sleep(1.0)
-        cpu = _cpu_s(recorder.pid) - cpu_start
+        cpu = cpu_seconds(recorder.pid) - cpu_start
         recorder.terminate()
         stdout, _ = recorder.communicate(timeout=60)
         recorded = json.loads(stdout.strip().splitlines()[-1])

@@ -15,6 +15,30 @@ from firmware_bridge.bus.topics import CAMERA_FPS
 RESULTS = Path(__file__).parent / "results"
 
 
+def cpu_seconds(pid: int) -> float:
+    """User and system CPU seconds process `pid` has used (OSError once it is gone)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def descendants(pid: int) -> list[int]:
+    """Every process below `pid` (children, their children, ...)."""
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                parent = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(parent, []).append(int(entry.name))
+    found, stack = [], [pid]
+    while stack:
+        for child in children.get(stack.pop(), []):
+            found.append(child)
+            stack.append(child)
+    return found
+
+
 def twin_frames(count: int, scenario: str = "room", seed: int = 0, size: int = 224) -> list[Any]:
     """`count` consecutive camera frames of a seeded twin episode (the robot still)."""
     from sim_twin.world import TwinWorld, WorldConfig  # only the benchmarks that render pay for it

@@ -25,6 +25,7 @@ Times count from starting `ease review`, less those first 10 s.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import re
 import signal
@@ -32,18 +33,17 @@ import subprocess
 import sys
 import tempfile
 import time
-import urllib.request
 from pathlib import Path
 from typing import Any
 
-from common import finish
+from common import cpu_seconds, descendants, finish
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests" / "support"))
-import browser  # noqa: E402 (the tests' own browser helper, on the path just above)
+import browser  # noqa: E402 (the tests' own helpers, on the path just above)
+from waiting import serves, wait_for  # noqa: E402
 
 WEB_PORT, FILE_PORT = 9390, 9391
-CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 
 
 def sim(source: Path, out: Path, duration: float, scenario: str, seed: int) -> dict[str, Any]:
@@ -59,22 +59,13 @@ def sim(source: Path, out: Path, duration: float, scenario: str, seed: int) -> d
 
 
 def tree_cpu_seconds(root: int) -> float:
-    """User and system CPU seconds of process `root` and all its descendants (`ease review`
-    starts the viewer in a process group of its own, so a group would miss it)."""
-    parents, times = {}, {}
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        pid = int(stat.parent.name)  # the fields after the name: state, ppid, pgrp, ...
-        parents[pid], times[pid] = int(fields[1]), int(fields[11]) + int(fields[12])
-    tree, grown = {root}, True
-    while grown:
-        found = {pid for pid, parent in parents.items() if parent in tree} - tree
-        tree |= found
-        grown = bool(found)
-    return sum(times.get(pid, 0) for pid in tree) / CLOCK_TICKS
+    """CPU seconds of process `root` and all its descendants (`ease review` starts the viewer in a
+    process group of its own, so a group would miss it); a process gone meanwhile counts 0."""
+    total = 0.0
+    for pid in [root, *descendants(root)]:
+        with contextlib.suppress(OSError):
+            total += cpu_seconds(pid)
+    return total
 
 
 def cpu_over(root: int, seconds: float) -> float:
@@ -82,17 +73,6 @@ def cpu_over(root: int, seconds: float) -> float:
     before = tree_cpu_seconds(root)
     time.sleep(seconds)
     return (tree_cpu_seconds(root) - before) / seconds
-
-
-def wait_serving(url: str, timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        try:
-            with urllib.request.urlopen(url, timeout=2):
-                return
-        except OSError:
-            time.sleep(0.2)
-    raise SystemExit(f"nothing served at {url}")
 
 
 def visible_after(page: browser.ViewerPage, settle: float, timeout: float) -> float | None:
@@ -131,7 +111,8 @@ def measure(name: str, command: list[str], cwd: Path, env: dict[str, str], sourc
         else:  # before: the gRPC proxy's address, as Rerun's stderr gave it
             address = (f"http://127.0.0.1:{WEB_PORT}?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{FILE_PORT}"
                        "%2Fproxy")
-            wait_serving(f"http://127.0.0.1:{WEB_PORT}/", 120)
+            if not wait_for(lambda: serves(f"http://127.0.0.1:{WEB_PORT}/"), timeout=120, poll=0.2):
+                raise SystemExit(f"nothing served at http://127.0.0.1:{WEB_PORT}/")
         ready = time.monotonic() - started
         waiting_cpu = cpu_over(review.pid, 10.0)  # serving, no viewer yet
         opened = time.monotonic() - started

@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import collections
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -24,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from common import finish
+from common import cpu_seconds, finish
 
 #: Frames every Python process has under its work (start-up and thread bootstrap): left out.
 BOOTSTRAP = {"<module>", "main", "_run", "_run_code", "_run_module_as_main", "Thread._bootstrap",
@@ -46,11 +45,6 @@ def _children(pid: int) -> dict[str, int]:
         if int(stat[1]) == pid and b"ease_cli.main" in args:
             found[args[args.index(b"ease_cli.main") + 1].decode()] = int(entry.name)
     return found
-
-
-def _cpu_s(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _wait_until_stepping(spy: str, agent: int, deadline: float) -> bool:
@@ -108,12 +102,13 @@ def main() -> None:
             sys.exit("profile_agent: the agent did not start stepping")
         time.sleep(3.0)  # past the first frames' warm-up
         children = _children(sim.pid)
-        cpu_before = {name: _cpu_s(pid) for name, pid in children.items()}
+        cpu_before = {name: cpu_seconds(pid) for name, pid in children.items()}
         raw = Path(out) / "samples.txt"
         spy_command = [spy, "record", "--pid", str(children[args.node]), "--duration", str(int(seconds)),
                        "--rate", "100", "--format", "raw", "--nonblocking", "--output", str(raw)]
         spied = subprocess.run(spy_command, capture_output=True, text=True)
-        cpu = {name: round((_cpu_s(pid) - cpu_before[name]) / seconds, 2) for name, pid in children.items()}
+        cpu = {name: round((cpu_seconds(pid) - cpu_before[name]) / seconds, 2)
+               for name, pid in children.items()}
         if spied.returncode != 0 or not raw.is_file():
             sim.kill()
             sys.exit(f"profile_agent: py-spy failed: {spied.stderr.strip()[-500:]}")

@@ -28,7 +28,7 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
-from common import figure, finish
+from common import descendants, figure, finish
 from tqdm import tqdm
 
 from firmware_bridge.bus.node import Node
@@ -49,24 +49,6 @@ def _rss_mb(pid: int) -> float | None:
     except OSError:
         return None
     return None
-
-
-def _descendants(pid: int) -> list[int]:
-    """Every process below `pid` (the drivers start one process per driver)."""
-    children: dict[int, list[int]] = defaultdict(list)
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                parent = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-            children[parent].append(int(entry.name))
-    found, stack = [], [pid]
-    while stack:
-        for child in children.get(stack.pop(), []):
-            found.append(child)
-            stack.append(child)
-    return found
 
 
 def _label(pid: int) -> str:
@@ -149,7 +131,8 @@ def main() -> None:
                     counts["camera_last_seq"] = seq
                 if (now := time.monotonic()) >= next_sample:
                     for name, process in processes.items():
-                        for pid in [process.pid, *_descendants(process.pid)]:
+                        # The drivers start one process per driver.
+                        for pid in [process.pid, *descendants(process.pid)]:
                             if (rss := _rss_mb(pid)) is not None:
                                 memory[f"{name}:{_label(pid)}"].append((now - started, rss))
                     next_sample += SAMPLE_EVERY_S

@@ -17,10 +17,14 @@ import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ease_agent.review import layout
 from ease_agent.review.rerun_tool import rerun_cli, run_bounded
 from ease_cli.options import UsageError
+
+if TYPE_CHECKING:
+    import rerun as rr
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -46,18 +50,24 @@ class Identity:
     has_blueprint: bool  # an agent log is among the files, with its layout
 
 
+def _first_recording(rrd: Path) -> rr.chunk.StoreEntry | None:
+    """The first recording `rrd` holds, or None; whatever Rerun's reader raises, raised."""
+    import rerun as rr
+
+    recordings = rr.chunk.RrdReader(rrd).recordings()
+    return recordings[0] if recordings else None
+
+
 def identity_of(rrds: list[Path]) -> Identity:
     if not rrds:
         return Identity(layout.APPLICATION, None, False)
-    import rerun as rr
-
     try:
-        recordings = rr.chunk.RrdReader(rrds[0]).recordings()
+        recording = _first_recording(rrds[0])
     except Exception as exc:  # whatever Rerun's reader raises for a file it cannot read
         raise UsageError(f"{rrds[0]} is not a readable .rrd file ({type(exc).__name__}: {exc})") from None
-    if not recordings:
+    if recording is None:
         raise UsageError(f"{rrds[0]} holds no recording")
-    return Identity(recordings[0].application_id, recordings[0].recording_id, True)
+    return Identity(recording.application_id, recording.recording_id, True)
 
 
 def convert_timeout(mcap: Path) -> float:
@@ -102,13 +112,11 @@ def convert(mcap: Path, timeout: float | None = None, identity: Identity | None 
 
 
 def _recording_id(rrd: Path) -> str | None:
-    import rerun as rr
-
     try:
-        recordings = rr.chunk.RrdReader(rrd).recordings()
+        recording = _first_recording(rrd)
     except Exception:  # an unreadable earlier conversion is converted again
         return None
-    return recordings[0].recording_id if recordings else None
+    return recording.recording_id if recording is not None else None
 
 
 def run(args: argparse.Namespace, bus: object) -> int:

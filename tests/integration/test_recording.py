@@ -15,7 +15,7 @@ import pytest
 from mcap.reader import make_reader
 from rrd import printed, verified
 from samples import sample_messages
-from waiting import wait_for
+from waiting import serves, wait_for
 
 from ease_agent.review import layout
 from firmware_bridge.bus.messages import Header
@@ -248,17 +248,9 @@ def test_a_recording_replays_with_its_timing_and_opens_in_rerun(spawn, bus_port,
     for other in (f"/0/{rrd.name}/..", "/1/x.rrd", "/"):  # nothing but the named files
         with pytest.raises(urllib.error.HTTPError):
             urllib.request.urlopen(f"http://127.0.0.1:{files}{other}", timeout=10)
-    assert wait_for(lambda: _serves(f"http://127.0.0.1:{web}/"), timeout=30)
+    assert wait_for(lambda: serves(f"http://127.0.0.1:{web}/"), timeout=30)
     assert viewer.terminate(20) is not None
-    assert wait_for(lambda: not _serves(f"http://127.0.0.1:{web}/"), timeout=20)  # the viewer went too
-
-
-def _serves(url: str) -> bool:
-    try:
-        with urllib.request.urlopen(url, timeout=2) as response:
-            return response.status == 200
-    except OSError:
-        return False
+    assert wait_for(lambda: not serves(f"http://127.0.0.1:{web}/"), timeout=20)  # the viewer went too
 
 
 @pytest.mark.timeout(120)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import urllib.request
 from collections.abc import Callable
 
 
@@ -14,6 +15,15 @@ def wait_for(predicate: Callable[[], bool], timeout: float = 3.0, poll: float = 
             return True
         time.sleep(poll)
     return False
+
+
+def serves(url: str) -> bool:
+    """Whether `url` answers 200 now."""
+    try:
+        with urllib.request.urlopen(url, timeout=2) as response:
+            return response.status == 200
+    except OSError:
+        return False
 
 
 def publish_for(publisher, message, seconds: float, period: float = 0.05) -> None:  # type: ignore[no-untyped-def]

@@ -11,7 +11,7 @@ PYTEST_ARGS ?=
 # one CPU's numbers only fails here, not on a user's machine.
 KERNELS ?= default
 
-.PHONY: setup sim test test-kernels lint docs clean
+.PHONY: setup sim test test-kernels test-robot-install lint docs clean
 
 setup: $(STAMP)
 
@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "Python 3.11 or newer is needed, found " + sys.version.split()[0] + " (set PYTHON=/path/to/python3.11)")'
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet --editable '.[dev]'
+	$(BIN)/python -m pip install --quiet --editable '.[all,dev]'
 	@touch $(STAMP)
 
 # The main job: the twin and the agent together for 60 s, then the session's summary.
@@ -32,6 +32,11 @@ test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest $(PYTEST_ARGS); rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
 	@$(MAKE) --no-print-directory test-kernels
+	@$(MAKE) --no-print-directory test-robot-install
+
+# The drivers-only install ('.[robot]') in a fresh venv runs `ease drive` and `ease doctor`.
+test-robot-install:
+	PYTHON=$(PYTHON) tests/install/robot_install.sh
 
 test-kernels: $(STAMP)
 	@for kernel in $(KERNELS); do \

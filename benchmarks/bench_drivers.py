@@ -21,12 +21,12 @@ from pathlib import Path
 
 from common import finish
 
+from emulators.virtual_dynamixel import LOCOBOT_WX250S_SERVOS, VirtualDynamixelBus
+from emulators.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
 from firmware_bridge.bus.messages import LinkState, VelocityCommand
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.profiles import SessionProfile, free_port
 from firmware_bridge.bus.topics import Topic
-from sim_twin.firmware.virtual_dynamixel import LOCOBOT_WX250S_SERVOS, VirtualDynamixelBus
-from sim_twin.firmware.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
 
 WATCHDOG_S = 0.5
 JOINT_RATE_HZ = 100.0

@@ -45,7 +45,7 @@ DQN = DqnConfig(hidden=256, batch=32, learning_rate=1e-4, gamma=0.99, target_syn
 
 def environment_rate(steps: int) -> float:
     register_environments()
-    env = gym.make("EaseTrack-Room-v0").unwrapped
+    env = gym.make("sim_twin.registration:EaseTrack-Room-v0").unwrapped
     rng = np.random.default_rng(0)
     env.reset(seed=0)
     started = time.perf_counter()

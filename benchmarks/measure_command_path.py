@@ -27,8 +27,8 @@ from measure_focus_measures import default_variant, focus_policy
 
 from ease_agent.evaluation.command_path import CommandPathConfig, LiveCommandPath
 from ease_agent.evaluation.episodes import run_episode
-from ease_agent.evaluation.tracking import SESSION_STEPS
 from sim_twin.env import EaseTrackEnv
+from sim_twin.task.tracking import SESSION_STEPS
 
 PATHS: dict[str, CommandPathConfig | None] = {
     "direct": None,

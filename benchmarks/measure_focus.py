@@ -23,10 +23,9 @@ import numpy as np
 import torch
 from common import finish, twin_frames
 
-from ease_agent.control.primitives import PRIMITIVES
 from ease_agent.perception.encoder import LITE0, EncoderConfig
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
-from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
+from sim_twin.task.primitives import PRIMITIVES
 from sim_twin.world import TwinWorld, WorldConfig
 
 SIZE = 224
@@ -39,7 +38,7 @@ def drive_at_random(world: TwinWorld, rng: random.Random, steps: int) -> Iterato
     for step in range(steps):
         if held == 0:
             primitive, held = rng.choice(PRIMITIVES), rng.randint(5, 30)
-            world.robot.set_wheel_speeds(*velocity_to_wheels(primitive.linear, primitive.angular))
+            world.robot.drive(primitive.linear, primitive.angular)
         held -= 1
         world.step(1 / 30)
         yield step

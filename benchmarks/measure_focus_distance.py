@@ -28,7 +28,6 @@ import numpy as np
 from common import finish
 from scipy.stats import spearmanr
 
-from drivers.locobot.robots import D435_HEIGHT_M
 from ease_agent import checkpoint
 from ease_agent.control.steering import (
     ATTENDED_HEIGHT_M,
@@ -40,6 +39,7 @@ from ease_agent.control.steering import (
 from ease_agent.evaluation.baselines import OraclePid
 from ease_agent.evaluation.episodes import run_episode
 from ease_agent.models import shipped
+from robot_core.description import D435_HEIGHT_M
 from sim_twin.env import EaseTrackEnv
 
 RESULTS = Path(__file__).parent / "results" / "focus_distance.json"

@@ -58,7 +58,7 @@ from ease_agent.evaluation.episodes import ControllerPolicy, run_episodes
 from ease_agent.evaluation.intervals import t_interval
 from ease_agent.evaluation.policies import checkpoint_of, focus_controller, policy_model
 from ease_agent.evaluation.store import EpisodeStore
-from ease_agent.evaluation.tracking import SESSION_STEPS
+from sim_twin.task.tracking import SESSION_STEPS
 
 TUNING_SEEDS = tuple(range(1000, 1010))
 HEADLINE_SEEDS = tuple(range(20))

@@ -33,11 +33,11 @@ import torch
 from common import finish
 from measure_focus import TWIN_PRETRAINED, drive_at_random, twin_pretrained_encoder
 
-from drivers.locobot.robots import D435_HFOV_DEG
 from ease_agent.control.target_filter import TargetFilter
 from ease_agent.perception.encoder import LITE0, STRIDE_16, EncoderConfig, FeatureEncoder
 from ease_agent.perception.error_map import attention
 from ease_agent.perception.predictor import EventPredictor, PredictorConfig
+from robot_core.description import D435_HFOV_DEG
 from sim_twin.world import TwinWorld, WorldConfig
 
 SIZE, WARM_UP = 224, 60

@@ -43,8 +43,8 @@ from measure_focus_measures import TUNING_SEEDS, shipped_model
 from ease_agent.control.controller import EaseController
 from ease_agent.control.steering import bearing_of
 from ease_agent.evaluation.policies import focus_controller
-from ease_agent.evaluation.tracking import LOST_REWARD, SESSION_STEPS
 from sim_twin.env import EaseTrackEnv
+from sim_twin.task.tracking import LOST_REWARD, SESSION_STEPS
 
 CLOSE_M = 1.0
 #: The focus is on the target when its column lies within the target's image box widened by half

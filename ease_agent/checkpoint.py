@@ -18,12 +18,12 @@ from typing import Any
 
 import torch
 
-from ease_agent.control.primitives import PrimitiveConfig
 from ease_agent.control.q_network import LstmQNetwork
 from ease_agent.perception.encoder import B0, EMBEDDED, LAST, LITE0, EncoderConfig
 from ease_agent.perception.lite0 import lite0_digest
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
 from ease_agent.perception.predictor import PredictorConfig
+from sim_twin.task.primitives import PrimitiveConfig
 
 FORMAT = "ease-agent/1"
 

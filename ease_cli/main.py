@@ -13,6 +13,7 @@ from ease_cli.commands import (
     agent,
     bench,
     certs,
+    doctor,
     drive,
     echo,
     estop,
@@ -49,6 +50,7 @@ class Subcommand:
 SUBCOMMANDS = (
     Subcommand("sim", "run the twin and the agent together: an episode, recorded and scored", module=sim),
     Subcommand("drive", "start the LoCoBot drivers (or the emulated robot) from a config", module=drive),
+    Subcommand("doctor", "check the robot's devices, bus and clocks before driving it", module=doctor),
     Subcommand("agent", "run the EASE agent against whatever publishes the topics", module=agent),
     Subcommand("twin", "run the pybullet digital twin alone, on the drivers' topics", module=twin),
     Subcommand("pretrain", "pretrain the encoder on labelled twin renders (no ImageNet download)",

@@ -14,11 +14,11 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from drivers.locobot.robots import LOCOBOT_WX250S
+from emulators.kobuki_body import KobukiReadings
+from emulators.virtual_dynamixel import VirtualDynamixelBus, servos_of
+from emulators.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
 from firmware_bridge.protocols.dynamixel.control_table import radians_to_ticks, ticks_to_radians
-from sim_twin.firmware.kobuki_body import KobukiReadings
-from sim_twin.firmware.virtual_dynamixel import VirtualDynamixelBus, servos_of
-from sim_twin.firmware.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
+from robot_core.description import LOCOBOT_WX250S
 from sim_twin.world import TwinWorld
 
 

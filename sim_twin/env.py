@@ -14,11 +14,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ease_agent.control.primitives import PRIMITIVES, Primitive
-from ease_agent.evaluation.tracking import LOST_REWARD, LOST_STEPS, MAX_STEPS
 from firmware_bridge.bus.topics import FRAME_S
-from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
 from sim_twin import scenarios
+from sim_twin.task.primitives import PRIMITIVES, Primitive
+from sim_twin.task.tracking import LOST_REWARD, LOST_STEPS, MAX_STEPS
 from sim_twin.world import TwinWorld, WorldConfig
 
 
@@ -78,7 +77,7 @@ class EaseTrackEnv(gym.Env):
         for a harness that puts a command path (filter, latency, ramps) between the policy and
         the wheels. Returns what `step` does."""
         assert self.world is not None, "call reset() first"
-        self.world.robot.set_wheel_speeds(*velocity_to_wheels(linear, angular))
+        self.world.robot.drive(linear, angular)
         self.world.step(FRAME_S)
         self._frame = self._observe()
         info = self._info()

@@ -18,12 +18,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from drivers.locobot.base_canopen import DifferentialDrive
-from drivers.locobot.base_intake import BaseCommandIntake
-from drivers.locobot.base_kobuki import contact_sides
-from drivers.locobot.rate import RateMeter
-from drivers.locobot.robots import LOCOBOT_WX250S, JointCommandError, check_joint_command
-from drivers.locobot.safety import BaseLimits, BaseSafety
 from firmware_bridge.bus.messages import (
     BaseSensors,
     BaseStatus,
@@ -40,7 +34,13 @@ from firmware_bridge.bus.messages import (
 )
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import CAMERA_FPS, Topic
-from firmware_bridge.protocols.kobuki.kinematics import WHEEL_RADIUS_M, WHEELBASE_M, velocity_to_wheels
+from robot_core.description import LOCOBOT_WX250S
+from robot_core.differential_drive import KOBUKI_WHEELS, DifferentialDrive
+from robot_core.intake import BaseCommandIntake, JointCommandIntake, joint_intake_counters
+from robot_core.rate import RateMeter
+from robot_core.safety import BaseLimits, BaseSafety
+from robot_core.sensors import contact_sides
+from robot_core.status import StatusPublisher
 from sim_twin.devices import TwinDevices
 from sim_twin.world import TICK_S, TwinWorld, WorldConfig
 
@@ -84,19 +84,20 @@ class TwinNode:
         self.world = TwinWorld(config.world)
         self.safety = BaseSafety(config.limits)
         self.intake = BaseCommandIntake(node, self.safety)
-        self.joint_commands = node.subscribe(Topic.ARM_JOINT_COMMAND, capacity=32)
-        self.pan_tilt_commands = node.subscribe(Topic.PAN_TILT_COMMAND, capacity=32)
-        self.odometry = DifferentialDrive(WHEEL_RADIUS_M, WHEELBASE_M)
+        self.joints = JointCommandIntake(node, LOCOBOT_WX250S)
+        self.odometry = DifferentialDrive(KOBUKI_WHEELS)
         out = node.publisher
         self._camera, self._truth = out(Topic.CAMERA_COLOR), out(Topic.SIM_GROUND_TRUTH)
         self._odometry, self._sensors = out(Topic.BASE_ODOMETRY), out(Topic.BASE_SENSORS)
-        self._base_status, self._joints = out(Topic.BASE_STATUS), out(Topic.ARM_JOINT_STATES)
-        self._camera_status, self._arm_status = out(Topic.CAMERA_STATUS), out(Topic.ARM_STATUS)
+        self._joints = out(Topic.ARM_JOINT_STATES)
+        # Status once a simulated second, each through the drivers' own status publisher.
+        self._base_status, self._camera_status, self._arm_status = (
+            StatusPublisher(node, topic)
+            for topic in (Topic.BASE_STATUS, Topic.CAMERA_STATUS, Topic.ARM_STATUS))
         self.frame_clock, self.base_clock = Every(1.0 / config.fps), Every(0.02)
-        self.joint_clock, self.status_clock = Every(0.01), Every(1.0)
+        self.joint_clock = Every(0.01)
         self.epoch_ns = time.time_ns()
         self.frames = 0
-        self.rejected_joint_commands = 0
         self.frame_rate = RateMeter()
         self.behind = False
         self.lock = threading.Lock()
@@ -115,18 +116,8 @@ class TwinNode:
 
     def _take_commands(self, now: float) -> None:
         self.intake.take(now)
-        commands = [(i.message.names, i.message.positions)
-                    for i in iter(lambda: self.joint_commands.recv(0), None)]
-        commands += [(("pan", "tilt"), (i.message.pan, i.message.tilt))
-                     for i in iter(lambda: self.pan_tilt_commands.recv(0), None)]
-        for names, positions in commands:
-            try:
-                goals = check_joint_command(LOCOBOT_WX250S, names, positions)
-            except JointCommandError as exc:
-                self.rejected_joint_commands += 1
-                log.warning("joint command rejected: %s", exc)
-                continue
-            self.world.robot.set_joint_targets({joint.name: angle for joint, angle in goals.items()})
+        for goals in self.joints.take():
+            self.world.robot.set_joint_targets({joint.name: angle for joint, angle in goals.angles.items()})
 
     # -- one tick of simulated time --------------------------------------------------------------
 
@@ -149,8 +140,7 @@ class TwinNode:
                 self._publish_base()
             if self.frame_clock.due(now):
                 self._publish_frame()
-        if self.status_clock.due(now):
-            self._publish_status()
+        self._publish_status(now)
 
     def _drive_from_the_bus(self) -> None:
         sim = self.world.time
@@ -158,7 +148,7 @@ class TwinNode:
         self.safety.on_sensors(bumper=bool(self.world.bumper()), cliff=bool(self.world.cliff()),
                                wheel_drop=False, now=sim)
         out = self.safety.output(sim, TICK_S)
-        self.world.robot.set_wheel_speeds(*velocity_to_wheels(out.linear, out.angular))
+        self.world.robot.drive(out.linear, out.angular)
 
     def _publish_frame(self) -> None:
         image = self.world.render()
@@ -193,25 +183,27 @@ class TwinNode:
         self._joints.publish(JointStates(names=self.world.robot.JOINTS, positions=tuple(positions),
                                          velocities=tuple(velocities), efforts=()))
 
-    def _publish_status(self) -> None:
-        rate = self.frame_rate.rate_hz(time.monotonic())
-        behind = f"rendering behind real time: {rate:.1f} of {self.config.fps:g} fps"
-        self._camera_status.publish(DriverStatus(
-            driver="camera", state=DriverState.DEGRADED if self.behind else DriverState.RUNNING,
-            rate_hz=rate, counters={"frames": self.frames}, faults=(behind,) if self.behind else (),
-            detail=f"twin {self.world.scenario.name} seed {self.config.world.seed} "
-                   f"{self.config.world.width}x{self.config.world.height}"))
+    def _publish_status(self, now: float) -> None:
+        """Due once a simulated second: the camera's, and in body mode the base's and the arm's."""
+        def camera() -> DriverStatus:
+            rate = self.frame_rate.rate_hz(time.monotonic())
+            behind = f"rendering behind real time: {rate:.1f} of {self.config.fps:g} fps"
+            return DriverStatus(
+                driver="camera", state=DriverState.DEGRADED if self.behind else DriverState.RUNNING,
+                rate_hz=rate, counters={"frames": self.frames}, faults=(behind,) if self.behind else (),
+                detail=f"twin {self.world.scenario.name} seed {self.config.world.seed} "
+                       f"{self.config.world.width}x{self.config.world.height}")
+
+        self._camera_status.publish(now, camera)
         if self.devices is not None:
             return  # the drivers report the base and the arm
-        faults = self.safety.active_faults()
-        self._base_status.publish(BaseStatus(
+        self._base_status.publish(now, lambda: BaseStatus(
             link=LinkState.ALIVE, firmware_version="twin", counters={
                 **self.safety.counter_values(), "rejected_commands": self.intake.rejected},
-            faults=tuple(faults), estop_latched=self.safety.estop_latched))
-        self._arm_status.publish(DriverStatus(
+            faults=tuple(self.safety.active_faults()), estop_latched=self.safety.estop_latched))
+        self._arm_status.publish(now, lambda: DriverStatus(
             driver="arm", state=DriverState.RUNNING, rate_hz=100.0,
-            counters={"rejected_commands": self.rejected_joint_commands,
-                      "malformed_commands": self.joint_commands.rejected + self.pan_tilt_commands.rejected}))
+            counters=joint_intake_counters(self.joints)))
 
     # -- the loop --------------------------------------------------------------------------------
 

@@ -10,14 +10,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drivers.locobot.robots import LOCOBOT_WX250S
-from firmware_bridge.protocols.kobuki.kinematics import WHEEL_RADIUS_M
+from robot_core.description import LOCOBOT_WX250S
+from robot_core.differential_drive import KOBUKI_WHEELS
 from sim_twin.bodies import BuiltBody, Link, Shape, build
 from sim_twin.bullet import BulletClient, p
 
 BODY_RADIUS, BODY_HEIGHT, BODY_MASS = 0.178, 0.109, 2.4
 WHEEL_WIDTH, WHEEL_Y = 0.021, 0.115
-BODY_CENTRE_Z = WHEEL_RADIUS_M + 0.02 + BODY_HEIGHT / 2  # 2 cm ground clearance
+BODY_CENTRE_Z = KOBUKI_WHEELS.radius + 0.02 + BODY_HEIGHT / 2  # 2 cm ground clearance
 CASTER_RADIUS = 0.017
 CASTER_LIFT = 0.003
 MAST_HEIGHT = 0.42
@@ -29,13 +29,13 @@ _ROT_X_90 = tuple(p.getQuaternionFromEuler((math.pi / 2, 0, 0)))
 
 
 def _links() -> list[Link]:
-    z_wheel = WHEEL_RADIUS_M - BODY_CENTRE_Z
+    z_wheel = KOBUKI_WHEELS.radius - BODY_CENTRE_Z
     top = BODY_HEIGHT / 2
     links = [
         Link("base", None, Shape("cylinder", (BODY_RADIUS, BODY_HEIGHT), _DARK), BODY_MASS, (0, 0, 0)),
-        Link("left_wheel", "base", Shape("cylinder", (WHEEL_RADIUS_M, WHEEL_WIDTH), _GREY), 0.1,
+        Link("left_wheel", "base", Shape("cylinder", (KOBUKI_WHEELS.radius, WHEEL_WIDTH), _GREY), 0.1,
              (0, WHEEL_Y, z_wheel), "revolute", (0, 0, 1), _ROT_X_90),
-        Link("right_wheel", "base", Shape("cylinder", (WHEEL_RADIUS_M, WHEEL_WIDTH), _GREY), 0.1,
+        Link("right_wheel", "base", Shape("cylinder", (KOBUKI_WHEELS.radius, WHEEL_WIDTH), _GREY), 0.1,
              (0, -WHEEL_Y, z_wheel), "revolute", (0, 0, 1), _ROT_X_90),
         # The casters ride 3 mm above the floor, so the weight rests on the driven wheels (as on
         # the Kobuki, whose casters are sprung) and a caster only catches the body as it pitches.
@@ -100,7 +100,11 @@ class LoCoBotModel:
         # velocity turns a wheel backwards: drive them with the opposite sign.
         for wheel, speed in (("left_wheel", left_m_s), ("right_wheel", right_m_s)):
             self.client.setJointMotorControl2(self.id, self.body.links[wheel], p.VELOCITY_CONTROL,
-                                              targetVelocity=-speed / WHEEL_RADIUS_M, force=WHEEL_FORCE)
+                                              targetVelocity=-speed / KOBUKI_WHEELS.radius, force=WHEEL_FORCE)
+
+    def drive(self, linear: float, angular: float) -> None:
+        """Body velocity (m/s, rad/s), as the Kobuki's firmware turns it into wheel speeds."""
+        self.set_wheel_speeds(*KOBUKI_WHEELS.rim_speeds(linear, angular))
 
     def wheel_angles(self) -> tuple[float, float]:
         """Cumulative wheel rotation, forward positive (what the encoders count)."""

@@ -14,14 +14,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from drivers.locobot.robots import D435_HFOV_DEG
-from ease_agent.evaluation.tracking import EXPECTED_DISTANCE_M, tracking_reward
+from robot_core.description import D435_HFOV_DEG
 from sim_twin import scenarios
 from sim_twin.bodies import Link, Shape, build
 from sim_twin.bullet import BulletClient, p, quiet_c_output
 from sim_twin.crossers import Crosser
 from sim_twin.people import ActionSpan, Clothes, Person, random_script, tracking_script
 from sim_twin.robot_model import BODY_RADIUS, LoCoBotModel
+from sim_twin.task.tracking import EXPECTED_DISTANCE_M, tracking_reward
 
 PHYSICS_HZ = 240
 #: The twin node's tick (`sim_twin.node`): the world is stepped, the base's safety ramp run and

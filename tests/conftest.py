@@ -60,12 +60,18 @@ def spawn(bus_port: int) -> Iterator[Callable[..., Peer]]:
 
 @pytest.fixture
 def start_driver(bus_port: int) -> Iterator[Callable[..., Peer]]:
-    """Start `python -m drivers.locobot.run DRIVER --config FILE` on this test's bus."""
+    """Start `python -m drivers.locobot.run DRIVER --config FILE` on this test's bus (for an
+    emulated CANopen base, `ease_cli.emulated_can`, which hosts the drives, as `ease drive` does)."""
+    from drivers.locobot.config import load_drive_config
+    from ease_cli.emulated_can import needs_emulated_drives
+
     peers: list[Peer] = []
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
     def start(driver: str, config: Path) -> Peer:
-        peer = Peer([sys.executable, "-m", "drivers.locobot.run", driver, "--config", str(config),
+        emulated_can = driver == "base" and needs_emulated_drives(load_drive_config(config))
+        module = "ease_cli.emulated_can" if emulated_can else "drivers.locobot.run"
+        peer = Peer([sys.executable, "-m", module, driver, "--config", str(config),
                      "--port", str(bus_port)], env)
         peers.append(peer)
         return peer

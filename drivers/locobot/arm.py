@@ -23,15 +23,6 @@ import time
 
 from drivers.locobot.config import DYNAMIXEL_UDEV_HINT, ArmConfig
 from drivers.locobot.errors import DeviceRefused
-from drivers.locobot.rate import RateMeter
-from drivers.locobot.robots import (
-    MODELS,
-    ArmModel,
-    JointCommandError,
-    JointSpec,
-    bus_watchdog_units,
-    check_joint_command,
-)
 from firmware_bridge.bus.messages import DriverState, DriverStatus, JointStates
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
@@ -47,6 +38,15 @@ from firmware_bridge.protocols.dynamixel.control_table import (
     ticks_to_radians,
     velocity_units_to_rad_s,
 )
+from robot_core.description import (
+    MODELS,
+    ArmModel,
+    JointSpec,
+    bus_watchdog_units,
+)
+from robot_core.intake import JointCommandIntake, JointGoals, joint_intake_counters
+from robot_core.rate import RateMeter
+from robot_core.status import StatusPublisher
 
 log = logging.getLogger(__name__)
 
@@ -101,16 +101,12 @@ class ArmDriver:
         except SerialLinkError as exc:
             raise DeviceRefused(str(exc)) from None
         self.bus = d.DynamixelBus(self.link, latency_timer_ms=config.latency_timer_ms)
-        self.joint_commands = node.subscribe(Topic.ARM_JOINT_COMMAND, capacity=32)
-        self.pan_tilt_commands = node.subscribe(Topic.PAN_TILT_COMMAND, capacity=32)
+        self.intake = JointCommandIntake(node, self.arm)
         self._states_out = node.publisher(Topic.ARM_JOINT_STATES)
-        self._status_out = node.publisher(Topic.ARM_STATUS)
-        self.counters = {"cycles": 0, "sync_read_failures": 0, "commands": 0, "rejected_commands": 0,
-                         "bus_watchdog_expiries": 0}
+        self.status = StatusPublisher(node, Topic.ARM_STATUS)
+        self.counters = {"cycles": 0, "sync_read_failures": 0, "bus_watchdog_expiries": 0}
         self.faults: dict[str, str] = {}
-        self.last_rejection = ""
         self.rate = RateMeter()
-        self._next_status = 0.0
         self._next_health = 0.0
         self._master_ids = [j.servo_id for j in self.arm.joints]
         try:
@@ -206,18 +202,16 @@ class ArmDriver:
     # -- commands ---------------------------------------------------------------------------
 
     def command(self, names: tuple[str, ...], positions: tuple[float, ...], duration: float | None) -> None:
-        self.counters["commands"] += 1
-        try:
-            goals = {joint: radians_to_ticks(angle)
-                     for joint, angle in check_joint_command(self.arm, names, positions).items()}
-        except JointCommandError as exc:
-            self.counters["rejected_commands"] += 1
-            self.last_rejection = str(exc)
-            log.warning("joint command rejected: %s", exc)
-            return
+        """Move to these joint angles (rad), if the command passes the description's limits."""
+        checked = self.intake.check(names, positions, duration)
+        if checked is not None:
+            self.move(checked)
+
+    def move(self, checked: JointGoals) -> None:
+        goals = {joint: radians_to_ticks(angle) for joint, angle in checked.angles.items()}
         # Every command sets the arm joints' profile, so a duration lasts for its own move only and
         # None (or 0) means the configured default again, never "unlimited".
-        profile_ms = profile_for(duration)
+        profile_ms = profile_for(checked.duration)
         timed = {j.servo_id: _i32(profile_ms) for j in goals if j.time_based_profile}
         if timed:
             self.bus.sync_write(_address("profile_velocity"), 4, timed)
@@ -225,17 +219,9 @@ class ArmDriver:
         self._fed_at = time.monotonic()
         self.faults.pop("watchdog_expired", None)  # the arm moves again
 
-    @property
-    def malformed_commands(self) -> int:
-        """Joint and pan/tilt payloads refused before they were commands (their subscriptions')."""
-        return self.joint_commands.rejected + self.pan_tilt_commands.rejected
-
     def _take_commands(self) -> None:
-        while (item := self.joint_commands.recv(timeout=0)) is not None:
-            message = item.message
-            self.command(message.names, message.positions, message.duration)
-        while (item := self.pan_tilt_commands.recv(timeout=0)) is not None:
-            self.command(("pan", "tilt"), (item.message.pan, item.message.tilt), None)
+        for goals in self.intake.take():
+            self.move(goals)
 
     # -- the loop ---------------------------------------------------------------------------
 
@@ -303,14 +289,11 @@ class ArmDriver:
                 next_tick = time.monotonic()
 
     def _publish_status(self, now: float, force: bool = False) -> None:
-        if now < self._next_status and not force:
-            return
-        self._next_status = now + 1.0
-        self._status_out.publish(DriverStatus(
+        self.status.publish(now, lambda: DriverStatus(
             driver="arm", state=DriverState.DEGRADED if self.faults else DriverState.RUNNING,
-            rate_hz=self.rate.rate_hz(now), counters={**self.counters, "retries": self.bus.stats.retries,
-                                                        "malformed_commands": self.malformed_commands},
-            faults=tuple(self.faults.values())[:64], detail=self.last_rejection[:512]))
+            rate_hz=self.rate.rate_hz(now), counters={
+                **self.counters, "retries": self.bus.stats.retries, **joint_intake_counters(self.intake)},
+            faults=tuple(self.faults.values()), detail=self.intake.last_rejection), force)
 
     def shutdown(self) -> None:
         """Sleep pose, then torque off; the servos must not drop the arm where it stands. The

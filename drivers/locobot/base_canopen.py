@@ -13,49 +13,23 @@ from target zero.
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
 
-from drivers.locobot.base_intake import BaseCommandIntake
 from drivers.locobot.config import CanopenBaseConfig
 from drivers.locobot.errors import DeviceRefused
-from drivers.locobot.safety import BaseSafety
 from firmware_bridge.bus.messages import BaseStatus, LinkState, Odometry
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
 from firmware_bridge.links.can import CanConfig, CanLinkError, open_network
 from firmware_bridge.protocols import cia402
+from robot_core.differential_drive import DifferentialDrive, WheelGeometry
+from robot_core.intake import BaseCommandIntake
+from robot_core.safety import BaseSafety
+from robot_core.status import StatusPublisher
 
 log = logging.getLogger(__name__)
 RECOVERY_PERIOD_S = 2.0
-
-
-class DifferentialDrive:
-    """Body velocity to wheel velocities and wheel angles to odometry."""
-
-    def __init__(self, wheel_radius: float, track: float) -> None:
-        self.radius, self.track = wheel_radius, track
-        self.x = self.y = self.theta = 0.0
-        self._last: tuple[float, float] | None = None
-
-    def wheel_speeds(self, linear: float, angular: float) -> tuple[float, float]:
-        """(left, right) in rad/s of wheel rotation."""
-        half = angular * self.track / 2.0
-        return (linear - half) / self.radius, (linear + half) / self.radius
-
-    def update(self, left_rad: float, right_rad: float) -> tuple[float, float, float]:
-        """Integrate from wheel angles; returns (x, y, theta)."""
-        if self._last is not None:
-            dl = (left_rad - self._last[0]) * self.radius
-            dr = (right_rad - self._last[1]) * self.radius
-            ds, d_theta = (dl + dr) / 2.0, (dr - dl) / self.track
-            mid = self.theta + d_theta / 2.0
-            self.x += ds * math.cos(mid)
-            self.y += ds * math.sin(mid)
-            self.theta = math.atan2(math.sin(self.theta + d_theta), math.cos(self.theta + d_theta))
-        self._last = (left_rad, right_rad)
-        return self.x, self.y, self.theta
 
 
 class CanopenBaseDriver:
@@ -71,13 +45,13 @@ class CanopenBaseDriver:
             config.right_node, config.counts_per_revolution))
         self.safety = BaseSafety(config.limits)
         self.intake = BaseCommandIntake(node, self.safety)
-        self.kinematics = DifferentialDrive(config.wheel_radius, config.track)
+        self.kinematics = DifferentialDrive(WheelGeometry(config.wheel_radius, config.track))
         self._odometry_out = node.publisher(Topic.BASE_ODOMETRY)
-        self._status_out = node.publisher(Topic.BASE_STATUS)
+        self.status = StatusPublisher(node, Topic.BASE_STATUS)
         self.state = LinkState.CONNECTING
         self.fault = ""
         self.recoveries = 0
-        self._next_status = self._next_recovery = 0.0
+        self._next_recovery = 0.0
         self._sign = -1.0 if config.left_inverted else 1.0
         try:
             self._bring_up()
@@ -100,13 +74,12 @@ class CanopenBaseDriver:
             if not (self.left.alive and self.right.alive):
                 raise cia402.HeartbeatLostError("a wheel drive's heartbeat stopped")
             out = self.safety.output(now, dt)
-            left, right = self.kinematics.wheel_speeds(out.linear, out.angular)
+            left, right = self.kinematics.geometry.wheel_rates(out.linear, out.angular)
             self.left.set_velocity(self._sign * left)
             self.right.set_velocity(right)
             x, y, theta = self.kinematics.update(*self._wheels())
-            left_v, right_v = self._sign * self.left.velocity(), self.right.velocity()
-            linear = self.config.wheel_radius * (left_v + right_v) / 2.0
-            angular = self.config.wheel_radius * (right_v - left_v) / self.config.track
+            linear, angular = self.kinematics.geometry.body_velocity_of_rates(
+                self._sign * self.left.velocity(), self.right.velocity())
             self._odometry_out.publish(Odometry(x=x, y=y, theta=theta, linear_x=linear, angular_z=angular))
         except (cia402.DriveError, OSError) as exc:  # SDO timeouts are OSErrors in canopen
             self._lost(now, str(exc))
@@ -137,15 +110,14 @@ class CanopenBaseDriver:
             self._publish_status(now)
 
     def _publish_status(self, now: float, force: bool = False) -> None:
-        if now < self._next_status and not force:
-            return
-        self._next_status = now + 1.0
+        self.status.publish(now, self._status, force)
+
+    def _status(self) -> BaseStatus:
         faults = self.safety.active_faults() + ([self.fault] if self.fault else [])
         counters = {**self.safety.counter_values(), "rejected_commands": self.intake.rejected,
                     "recoveries": self.recoveries}
-        self._status_out.publish(BaseStatus(link=self.state, counters=counters,
-                                            faults=tuple(faults[:64]),
-                                            estop_latched=self.safety.estop_latched))
+        return BaseStatus(link=self.state, counters=counters, faults=tuple(faults),
+                          estop_latched=self.safety.estop_latched)
 
     def shutdown(self) -> None:
         for drive in (self.left, self.right):

@@ -11,17 +11,16 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from dataclasses import dataclass
 
-from drivers.locobot.base_intake import BaseCommandIntake
 from drivers.locobot.config import KOBUKI_UDEV_HINT, KobukiBaseConfig
 from drivers.locobot.errors import DeviceRefused
 from drivers.locobot.failsafe import send_kobuki_stop
-from drivers.locobot.safety import BaseSafety
+from drivers.locobot.kobuki_odometry import KobukiOdometry
 from firmware_bridge.bus.messages import (
     BaseSensors,
     BaseStatus,
     ChargerState,
-    LeftCentreRight,
     LeftRight,
     LinkState,
     Odometry,
@@ -30,6 +29,10 @@ from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
 from firmware_bridge.links.serial import LinkLostError, SerialConfig, SerialLink, SerialLinkError
 from firmware_bridge.protocols import kobuki as k
+from robot_core.intake import BaseCommandIntake
+from robot_core.safety import BaseSafety
+from robot_core.sensors import contact_sides
+from robot_core.status import StatusPublisher
 
 log = logging.getLogger(__name__)
 
@@ -48,11 +51,6 @@ class IncompatibleFirmwareError(DeviceRefused):
     pass
 
 
-def contact_sides(bits: int) -> LeftCentreRight:
-    """Kobuki bumper or cliff bits (0x01 right, 0x02 centre, 0x04 left) as sides."""
-    return LeftCentreRight(left=bool(bits & 0x04), centre=bool(bits & 0x02), right=bool(bits & 0x01))
-
-
 def sensors_message(basic: k.BasicSensorData, current: k.Current | None) -> BaseSensors:
     b, c, w = basic.bumper, basic.cliff, basic.wheel_drop
     charger = basic.charger_state
@@ -68,6 +66,42 @@ def sensors_message(basic: k.BasicSensorData, current: k.Current | None) -> Base
     )
 
 
+@dataclass(frozen=True)
+class KobukiIdentity:
+    firmware: k.FirmwareVersion | None  # None: nothing answered
+    hardware: str = ""
+    unique_id: str = ""
+
+
+def identify_kobuki(link: SerialLink, parser: k.Parser,
+                    timeout: float = HANDSHAKE_TIMEOUT_S) -> KobukiIdentity:
+    """Ask an open link's Kobuki for its versions and unique id (Request Extra), as the driver's
+    handshake and `ease doctor` do; what came back within `timeout`."""
+    flags = k.ExtraFlag.HARDWARE_VERSION | k.ExtraFlag.FIRMWARE_VERSION | k.ExtraFlag.UNIQUE_ID
+    link.write(k.encode(k.RequestExtra(int(flags))))
+    deadline = time.monotonic() + timeout
+    firmware: k.FirmwareVersion | None = None
+    hardware = unique_id = ""
+    while firmware is None and time.monotonic() < deadline:
+        for packet in parser.feed(link.read(timeout=0.05)):
+            for item in packet:
+                if isinstance(item, k.FirmwareVersion):
+                    firmware = item
+                elif isinstance(item, k.HardwareVersion):
+                    hardware = str(item)
+                elif isinstance(item, k.UniqueDeviceId):
+                    unique_id = str(item)
+    return KobukiIdentity(firmware, hardware, unique_id)
+
+
+def firmware_problem(firmware: k.FirmwareVersion, port: str) -> str:
+    """Why this firmware cannot be driven (the vendor driver's rule), or "" when it can."""
+    if firmware.major == REQUIRED_FIRMWARE_MAJOR:
+        return ""
+    return (f"Kobuki firmware {firmware} on {port} is not supported: this driver "
+            f"needs firmware {REQUIRED_FIRMWARE_MAJOR}.x (update the base's firmware)")
+
+
 class KobukiBaseDriver:
     def __init__(self, node: Node, config: KobukiBaseConfig) -> None:
         self.node = node
@@ -75,11 +109,11 @@ class KobukiBaseDriver:
         self.link = SerialLink(SerialConfig(config.port, config.baud, udev_hint=KOBUKI_UDEV_HINT))
         self.safety = BaseSafety(config.limits)
         self.parser = k.Parser()
-        self.odometry = k.Odometry()
+        self.odometry = KobukiOdometry()
         self.intake = BaseCommandIntake(node, self.safety)
         self._odometry_out = node.publisher(Topic.BASE_ODOMETRY)
         self._sensors_out = node.publisher(Topic.BASE_SENSORS)
-        self._status_out = node.publisher(Topic.BASE_STATUS)
+        self.status = StatusPublisher(node, Topic.BASE_STATUS)
         self.state = LinkState.CONNECTING
         self.firmware_version = ""
         self.hardware_version = ""
@@ -88,7 +122,6 @@ class KobukiBaseDriver:
         self.commands_sent = 0
         self._last_valid: float | None = None
         self._last_output_at: float | None = None
-        self._next_status = 0.0
         self._next_connect = 0.0
         self._last_error = ""
 
@@ -118,28 +151,17 @@ class KobukiBaseDriver:
 
     def _handshake(self) -> None:
         """Ask for versions and unique id; refuse firmware the vendor driver would refuse."""
-        flags = k.ExtraFlag.HARDWARE_VERSION | k.ExtraFlag.FIRMWARE_VERSION | k.ExtraFlag.UNIQUE_ID
-        self.link.write(k.encode(k.RequestExtra(int(flags))))
-        deadline = time.monotonic() + HANDSHAKE_TIMEOUT_S
-        firmware: k.FirmwareVersion | None = None
-        while firmware is None and time.monotonic() < deadline:
-            for packet in self.parser.feed(self.link.read(timeout=0.05)):
-                for item in packet:
-                    if isinstance(item, k.FirmwareVersion):
-                        firmware = item
-                    elif isinstance(item, k.HardwareVersion):
-                        self.hardware_version = str(item)
-                    elif isinstance(item, k.UniqueDeviceId):
-                        self.unique_id = str(item)
-        if firmware is None:
+        identity = identify_kobuki(self.link, self.parser)
+        if identity.firmware is None:
             raise SerialLinkError(f"no answer from a Kobuki on {self.config.port} "
                                   "(is it switched on, and is this the right port?)")
-        self.firmware_version = str(firmware)
-        if firmware.major != REQUIRED_FIRMWARE_MAJOR:
-            raise IncompatibleFirmwareError(
-                f"Kobuki firmware {firmware} on {self.config.port} is not supported: this driver "
-                f"needs firmware {REQUIRED_FIRMWARE_MAJOR}.x (update the base's firmware)")
-        log.info("Kobuki firmware %s, hardware %s, id %s", firmware, self.hardware_version, self.unique_id)
+        self.firmware_version = str(identity.firmware)
+        self.hardware_version, self.unique_id = identity.hardware, identity.unique_id
+        problem = firmware_problem(identity.firmware, self.config.port)
+        if problem:
+            raise IncompatibleFirmwareError(problem)
+        log.info("Kobuki firmware %s, hardware %s, id %s",
+                 identity.firmware, self.hardware_version, self.unique_id)
 
     # -- the loop -------------------------------------------------------------------------
 
@@ -192,19 +214,18 @@ class KobukiBaseDriver:
         self.commands_sent += 1
 
     def _publish_status(self, now: float, force: bool = False) -> None:
-        if now < self._next_status and not force:
-            return
-        self._next_status = now + 1.0
+        self.status.publish(now, self._status, force)
+
+    def _status(self) -> BaseStatus:
         faults = self.safety.active_faults()
         if self.state is not LinkState.ALIVE:
             faults.append(self._last_error or f"base link {self.state.value}")
         counters = {**self.parser.stats.as_dict(), **self.safety.counter_values(),
                     "rejected_commands": self.intake.rejected, "reconnects": self.reconnects,
                     "commands_sent": self.commands_sent}
-        self._status_out.publish(BaseStatus(
-            link=self.state, firmware_version=self.firmware_version,
-            hardware_version=self.hardware_version, counters=counters, faults=tuple(faults[:64]),
-            estop_latched=self.safety.estop_latched))
+        return BaseStatus(link=self.state, firmware_version=self.firmware_version,
+                          hardware_version=self.hardware_version, counters=counters, faults=tuple(faults),
+                          estop_latched=self.safety.estop_latched)
 
     def shutdown(self) -> None:
         """Stop the base (a few zero commands, in case one is lost) and let go of the port."""

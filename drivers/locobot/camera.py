@@ -19,10 +19,11 @@ import numpy as np
 
 from drivers.locobot.config import CameraConfig
 from drivers.locobot.errors import DeviceRefused
-from drivers.locobot.rate import RateMeter
 from firmware_bridge.bus.messages import CompressedImage, DriverState, DriverStatus, Header, RawImage
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
+from robot_core.rate import RateMeter
+from robot_core.status import StatusPublisher
 
 log = logging.getLogger(__name__)
 FAILED_READS_BEFORE_RECONNECT = 10
@@ -49,7 +50,7 @@ class CameraDriver:
             raise DeviceRefused(f"video file {config.source} does not exist")
         topic = Topic.CAMERA_COLOR if config.encoding == "raw" else Topic.CAMERA_COLOR_JPEG
         self._frames_out = node.publisher(topic)
-        self._status_out = node.publisher(Topic.CAMERA_STATUS)
+        self.status = StatusPublisher(node, Topic.CAMERA_STATUS)
         self._capture: cv2.VideoCapture | None = None
         self._newest: Frame | None = None
         self._fresh = threading.Condition()
@@ -57,7 +58,6 @@ class CameraDriver:
         self.state = DriverState.STARTING
         self.counters = {"frames": 0, "reconnects": 0, "failed_reads": 0, "grabbed": 0}
         self.rate = RateMeter()
-        self._next_status = 0.0
         self._seq = 0
         self._fault = ""
         if not self._open():
@@ -155,14 +155,11 @@ class CameraDriver:
             self._publish_status(now)
 
     def _publish_status(self, now: float, force: bool = False) -> None:
-        if now < self._next_status and not force:
-            return
-        self._next_status = now + 1.0
-        self._status_out.publish(DriverStatus(
+        self.status.publish(now, lambda: DriverStatus(
             driver="camera", state=self.state, rate_hz=self.rate.rate_hz(now), counters=dict(self.counters),
             faults=(self._fault,) if self._fault else (),
             detail=f"{self.config.source} {self.config.width}x{self.config.height} "
-                   f"at {self.config.fps:g} fps ({self.config.encoding})"))
+                   f"at {self.config.fps:g} fps ({self.config.encoding})"), force)
 
     def shutdown(self) -> None:
         self._stop.set()

@@ -18,10 +18,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from drivers.locobot.robots import MODELS
-from drivers.locobot.safety import LIMIT_RANGES, BaseLimits, Range, is_real
 from firmware_bridge.bus.topics import CAMERA_FPS
 from firmware_bridge.links.serial import BAUD_RATES
+from firmware_bridge.protocols.dynamixel.control_table import X_SERIES_BAUD_RATES
+from robot_core.description import MODELS
+from robot_core.differential_drive import KOBUKI_WHEELS
+from robot_core.safety import LIMIT_RANGES, BaseLimits, Range, is_real
 
 KOBUKI_UDEV_HINT = ("Install the Kobuki udev rule (docs/hardware.md) so that /dev/kobuki exists, "
                     "or set [base] port to the device.")
@@ -50,8 +52,9 @@ class CanopenBaseConfig:
     channel: str = "can0"
     left_node: int = 1
     right_node: int = 2
-    wheel_radius: float = 0.035
-    track: float = 0.23
+    #: The wheels' geometry; the LoCoBot's own (the Kobuki's) unless the config says otherwise.
+    wheel_radius: float = KOBUKI_WHEELS.radius
+    track: float = KOBUKI_WHEELS.track
     counts_per_revolution: int = 4096
     #: The left wheel's drive turns the other way for forward motion (mirror-mounted motors).
     left_inverted: bool = True
@@ -188,7 +191,6 @@ class Section:
 
 #: The rates an X-series servo can be set to (control table address 8: 9600 to 4.5M) that this
 #: serial link can also set: termios has no 4500000.
-X_SERIES_BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
 DYNAMIXEL_BAUD_RATES = tuple(rate for rate in X_SERIES_BAUD_RATES if rate in BAUD_RATES)
 RECONNECT_PERIOD = Number(Range(0.0, 60.0, "s", low_open=True))
 #: A 4096x4096 rgb8 frame is 48 MiB, within the 64 MiB a camera/color message may carry.

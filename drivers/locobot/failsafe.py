@@ -27,10 +27,10 @@ from drivers.locobot.config import (
     DriveConfig,
     KobukiBaseConfig,
 )
-from drivers.locobot.robots import MODELS, bus_watchdog_units
 from firmware_bridge.links.serial import SerialConfig, SerialLink, SerialLinkError
 from firmware_bridge.protocols import kobuki as k
 from firmware_bridge.protocols.dynamixel.control_table import BUS_WATCHDOG_UNIT_S
+from robot_core.description import MODELS, bus_watchdog_units
 
 #: Zero commands sent, 20 ms apart, in case one is lost on the line.
 STOP_REPEATS = 3

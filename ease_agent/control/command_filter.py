@@ -1,6 +1,6 @@
 """The agent's command filter: between the policy's motion primitive and the base.
 
-The base driver has the last word on safety (`drivers.locobot.safety`); this filter is the
+The base driver has the last word on safety (`robot_core.safety`); this filter is the
 agent's own good manners, so what it sends is already smooth and sensible:
 
 - primitive to (v, w), clamped to velocity limits;

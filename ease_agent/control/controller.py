@@ -15,11 +15,11 @@ from ease_agent.checkpoint import AgentModel
 from ease_agent.control.appearance import AppearanceConfig, AppearanceModel
 from ease_agent.control.dqn import QPolicy
 from ease_agent.control.head import HeadConfig, HeadController, column_after_pan
-from ease_agent.control.primitives import INDEX, Primitive
 from ease_agent.control.steering import EXPECTED_DISTANCE_M, PidConfig, Steering, bearing_of, distance_of
 from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
 from ease_agent.perception.error_map import Attention, attention, without_bands
 from ease_agent.perception.pipeline import PerceptionResult
+from sim_twin.task.primitives import INDEX, Primitive
 
 
 @dataclass(frozen=True)

@@ -25,9 +25,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from drivers.locobot.robots import LOCOBOT_WX250S
 from ease_agent.control.steering import bearing_of, focal_px
 from firmware_bridge.bus.topics import FRAME_S
+from robot_core.description import LOCOBOT_WX250S
 
 _PAN = next(j for j in LOCOBOT_WX250S.joints if j.name == "pan")
 

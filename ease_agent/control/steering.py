@@ -10,10 +10,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drivers.locobot.robots import D435_HEIGHT_M, D435_HFOV_DEG
-from ease_agent.control.primitives import PRIMITIVES, Primitive
-from ease_agent.evaluation.tracking import EXPECTED_DISTANCE_M  # d*: the distance the reward asks for
 from firmware_bridge.bus.topics import FRAME_S
+from robot_core.description import D435_HEIGHT_M, D435_HFOV_DEG
+from sim_twin.task.primitives import PRIMITIVES, Primitive
+from sim_twin.task.tracking import EXPECTED_DISTANCE_M  # d*: the distance the reward asks for
 
 
 @dataclass(frozen=True)

@@ -22,8 +22,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ease_agent.control.primitives import INDEX, PRIMITIVES
 from ease_agent.control.steering import PidConfig, Steering, bearing_of
+from sim_twin.task.primitives import INDEX, PRIMITIVES
 
 STOP = INDEX["stop"]
 

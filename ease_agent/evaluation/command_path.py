@@ -4,7 +4,7 @@ primitive sets the wheels for the next frame, at once).
 
 Live, the decided primitive goes through the agent's command filter (a 0.1-s low-pass and the
 acceleration and jerk limits, `control/command_filter.py`), reaches the base a frame or so later
-(capture, perception and the bus), and the base's own safety ramp (`drivers/locobot/safety.py`,
+(capture, perception and the bus), and the base's own safety ramp (`robot_core/safety.py`,
 the twin's and the drivers') shapes it again at the base's tick. `LiveCommandPath` puts the same
 three in front of `EaseTrackEnv.step_velocity`, so a policy can be scored through them:
 `benchmarks/measure_command_path.py`.
@@ -16,8 +16,8 @@ import collections
 from dataclasses import dataclass
 from typing import Any
 
-from drivers.locobot.safety import BaseLimits, BaseSafety
 from ease_agent.control.command_filter import CommandFilter, CommandFilterConfig, FilterInputs
+from robot_core.safety import BaseLimits, BaseSafety
 from sim_twin.env import FRAME_S, EaseTrackEnv
 from sim_twin.world import TICK_S
 

@@ -15,10 +15,10 @@ from typing import Any, Protocol
 import numpy as np
 
 from ease_agent.control.controller import EaseController
-from ease_agent.evaluation.tracking import EpisodeScore, in_view_share
 from ease_agent.perception.summary import KeyframeSummary
 from sim_twin.env import EaseTrackEnv
 from sim_twin.scenarios import Scenario
+from sim_twin.task.tracking import EpisodeScore, in_view_share
 
 
 class Policy(Protocol):

@@ -16,7 +16,8 @@ from ease_agent.evaluation.episodes import EpisodeTrace
 from ease_agent.evaluation.intervals import t_interval, wilson_interval
 from ease_agent.evaluation.segmentation import MATCHINGS, score, segments
 from ease_agent.evaluation.summaries import summary_score
-from ease_agent.evaluation.tracking import (
+from ease_agent.perception.boundaries import DetectorConfig, detect
+from sim_twin.task.tracking import (
     EpisodeScore,
     Horizon,
     in_view_share,
@@ -24,7 +25,6 @@ from ease_agent.evaluation.tracking import (
     prefix_score,
     survival,
 )
-from ease_agent.perception.boundaries import DetectorConfig, detect
 
 #: The paper's detector first; then the perception issue's baselines on the same L_E (peaks of
 #: the raw error, and the running-mean ratio rule), and a detector that ignores the video.

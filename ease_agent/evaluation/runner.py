@@ -22,9 +22,9 @@ from typing import Any
 from ease_agent.evaluation.episodes import EpisodeTrace, run_episodes
 from ease_agent.evaluation.policies import POLICIES, make_policy, policy_model
 from ease_agent.evaluation.store import Key
-from ease_agent.evaluation.tracking import MAX_STEPS, SESSION_STEPS, Horizon
 from ease_agent.spawning import ctrl_c_deaf_spawn
 from sim_twin.scenarios import SCENARIOS, Scenario
+from sim_twin.task.tracking import MAX_STEPS, SESSION_STEPS, Horizon
 
 #: A worker is one core: numpy's OpenBLAS (which reads this when numpy loads, so it is set before
 #: the spawn) and OpenCV get one thread each, as torch does; otherwise each of N workers may

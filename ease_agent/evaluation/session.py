@@ -8,10 +8,10 @@ from typing import Any
 
 from ease_agent import COMMAND_SOURCE
 from ease_agent.evaluation.boundaries import RELAXED, mean_over
-from ease_agent.evaluation.tracking import in_view_share, split_episodes, summarise, tracking_reward
 from firmware_bridge.bus.messages import AgentStatus, EventBoundary, GroundTruth, VelocityCommand
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
+from sim_twin.task.tracking import in_view_share, split_episodes, summarise, tracking_reward
 
 
 def true_boundaries(truths: list[GroundTruth]) -> list[int]:

@@ -28,11 +28,10 @@ import numpy as np
 import torch
 import torchvision
 
-from ease_agent.control.primitives import PRIMITIVES
 from ease_agent.optim import adam
 from ease_agent.perception.encoder import IMAGENET_MEAN, IMAGENET_STD
 from firmware_bridge.bus.topics import FRAME_S
-from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
+from sim_twin.task.primitives import PRIMITIVES
 
 log = logging.getLogger(__name__)
 
@@ -103,7 +102,7 @@ def render_frames(config: PretrainConfig, progress: Progress | None = None) -> L
             for frame in range(config.frames_per_episode * config.frame_stride):
                 if held == 0:
                     primitive, held = rng.choice(PRIMITIVES), rng.randint(5, 30)
-                    world.robot.set_wheel_speeds(*velocity_to_wheels(primitive.linear, primitive.angular))
+                    world.robot.drive(primitive.linear, primitive.angular)
                 held -= 1
                 world.step(FRAME_S)
                 if frame % config.frame_stride == config.frame_stride - 1:

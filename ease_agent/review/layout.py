@@ -12,7 +12,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.blueprint.encodings import TextLogColumn, TimelineColumn
 
-from ease_agent.control.primitives import NAMES as PRIMITIVE_NAMES
+from sim_twin.task.primitives import NAMES as PRIMITIVE_NAMES
 
 APPLICATION = "ease_agent"
 #: The shared timeline: each datum at its bus stamp (the camera frame's, for the agent's log).

@@ -32,7 +32,6 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from ease_agent.control.primitives import PrimitiveConfig
 from ease_agent.perception.encoder import (
     ATTENDED_SHAPES,
     EMBEDDED,
@@ -40,6 +39,7 @@ from ease_agent.perception.encoder import (
     EncoderConfig,
     FeatureEncoder,
 )
+from sim_twin.task.primitives import PrimitiveConfig
 
 #: The per-step truth handed back (numbers only: the vector environment stacks them per key).
 TRUTH_KEYS = ("tracking_reward", "distance", "bearing", "in_view")

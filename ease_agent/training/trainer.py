@@ -35,13 +35,13 @@ import torch
 
 from ease_agent import checkpoint
 from ease_agent.control.dqn import DqnConfig, DqnLearner, QPolicy, UpdateStats, epsilon
-from ease_agent.control.primitives import PrimitiveConfig
 from ease_agent.control.replay import NO_ACTION
 from ease_agent.control.reward import VARIANTS, reward
 from ease_agent.optim import load_optimiser_state
 from ease_agent.perception.pipeline import Perception, PerceptionConfig, PerceptionResult
 from ease_agent.training.feature_env import FeatureEnvSpec, InTurnVectorEnv, feature_envs, frames_of
 from sim_twin.env import EaseTrackEnv
+from sim_twin.task.primitives import PrimitiveConfig
 
 log = logging.getLogger(__name__)
 #: Called after every frame with the progress and that frame's reward, focus, epsilon and L_E.

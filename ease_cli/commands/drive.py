@@ -17,9 +17,10 @@ import time
 from pathlib import Path
 
 from drivers.locobot import failsafe
-from drivers.locobot.config import ConfigError, DriveConfig, load_drive_config
+from drivers.locobot.config import ConfigError, DriveConfig, KobukiBaseConfig, load_drive_config
 from drivers.locobot.run import EXIT_CONFIG
 from ease_cli import children
+from ease_cli.emulated_can import needs_emulated_drives
 from ease_cli.options import BusOptions, UsageError
 from firmware_bridge.bus.describe import format_rate
 from firmware_bridge.bus.node import Node
@@ -41,10 +42,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no status lines")
 
 
-def _spawn(name: str, config: Path, bus: BusOptions) -> children.Child:
-    command = [sys.executable, "-m", "drivers.locobot.run", name, "--config", str(config),
+def _spawn(name: str, path: Path, config: DriveConfig, bus: BusOptions) -> children.Child:
+    # An emulated CANopen base needs its drives in its own process (virtual CAN is per process).
+    emulated_can = name == "base" and needs_emulated_drives(config)
+    module = "ease_cli.emulated_can" if emulated_can else "drivers.locobot.run"
+    command = [sys.executable, "-m", module, name, "--config", str(path),
                "--log-level", "warning", *children.bus_arguments(bus)]
     return children.spawn(name, command)
+
+
+def emulator_arguments(config: DriveConfig) -> list[str]:
+    """`emulators.run`'s options for the devices a config names: each on its configured path."""
+    arguments: list[str] = []
+    if isinstance(config.base, KobukiBaseConfig):
+        arguments += ["--kobuki", str(config.base.port)]
+    if config.arm is not None:
+        arguments += ["--dynamixel", str(config.arm.port), "--arm-model", config.arm.model]
+    camera = config.camera
+    if camera is not None and isinstance(camera.source, str) and not camera.source.startswith("/dev/"):
+        arguments += ["--camera-clip", camera.source, "--camera-size", f"{camera.width}x{camera.height}",
+                      "--camera-fps", str(camera.fps)]
+    return arguments
+
+
+def spawn_emulator(config: DriveConfig, bus: BusOptions) -> children.Child:
+    command = [sys.executable, "-m", "emulators.run", *emulator_arguments(config), "--log-level", "warning",
+               *children.bus_arguments(bus)]
+    return children.spawn("emulator", command)
 
 
 def _status_line(name: str, status: object | None) -> str:
@@ -81,10 +105,10 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     drivers: list[children.Child] = []
     try:
         if config.emulator.enabled:
-            emulator = _spawn("emulator", args.config, bus)
+            emulator = spawn_emulator(config, bus)
             drivers.append(emulator)
             emulator.wait_ready(READY_TIMEOUT_S, "the emulated robot")
-        drivers += [_spawn(name, args.config, bus) for name in names]
+        drivers += [_spawn(name, args.config, config, bus) for name in names]
         print(f"ease drive: started {', '.join(names)}"
               f"{' against the emulated robot' if config.emulator.enabled else ''}; Ctrl-C stops",
               flush=True)
@@ -128,7 +152,7 @@ def _supervise(drivers: list[children.Child], names: list[str], bus: BusOptions,
                 if now >= due:
                     del restarts[name]
                     index = next(i for i, d in enumerate(drivers) if d.name == name)
-                    drivers[index] = _spawn(name, args.config, bus)
+                    drivers[index] = _spawn(name, args.config, config, bus)
                     backoff[name] = min(RESTART_MOST_S, 2 * backoff[name])
                     print(f"ease drive: {name} restarted", file=sys.stderr, flush=True)
             if not restarts and all(d.process.poll() is not None for d in drivers):

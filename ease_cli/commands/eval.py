@@ -33,7 +33,7 @@ def _checkpoint(text: str) -> tuple[str, Path]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ease_agent.evaluation.policies import POLICIES
-    from ease_agent.evaluation.tracking import MAX_STEPS, SESSION_STEPS
+    from sim_twin.task.tracking import MAX_STEPS, SESSION_STEPS
 
     parser.add_argument("--policies", type=_names, default=POLICIES, metavar="A,B",
                         help=f"comma-separated, from {', '.join(POLICIES)} (default: all of these)")

@@ -19,12 +19,24 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ease_agent.review import layout
-from ease_agent.review.rerun_tool import rerun_cli, run_bounded
 from ease_cli.options import UsageError
 
 if TYPE_CHECKING:
     import rerun as rr
+
+
+# The review's modules load Rerun: imported when a review runs, so that `ease` on a robot's
+# computer (the [robot] install, without rerun-sdk) starts without them.
+def _application() -> str:
+    from ease_agent.review import layout
+
+    return layout.APPLICATION
+
+
+def _rerun_cli() -> str:
+    from ease_agent.review.rerun_tool import rerun_cli
+
+    return rerun_cli()
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -60,7 +72,7 @@ def _first_recording(rrd: Path) -> rr.chunk.StoreEntry | None:
 
 def identity_of(rrds: list[Path]) -> Identity:
     if not rrds:
-        return Identity(layout.APPLICATION, None, False)
+        return Identity(_application(), None, False)
     try:
         recording = _first_recording(rrds[0])
     except Exception as exc:  # whatever Rerun's reader raises for a file it cannot read
@@ -79,7 +91,7 @@ def convert_timeout(mcap: Path) -> float:
 def convert(mcap: Path, timeout: float | None = None, identity: Identity | None = None) -> Path:
     from firmware_bridge.record.mcap_file import RecordingError, check_readable
 
-    identity = identity or Identity(layout.APPLICATION, None, False)
+    identity = identity or Identity(_application(), None, False)
     recording_id = identity.recording_id or mcap.stem
     rrd = mcap.with_suffix(".rrd")
     if rrd.is_file() and rrd.stat().st_mtime >= mcap.stat().st_mtime and _recording_id(rrd) == recording_id:
@@ -96,6 +108,8 @@ def convert(mcap: Path, timeout: float | None = None, identity: Identity | None 
     if identity.has_blueprint:
         command.append("--beside-agent-log")
     try:
+        from ease_agent.review.rerun_tool import run_bounded
+
         returncode, stderr = run_bounded(command, timeout)
     except OSError as exc:
         partial.unlink(missing_ok=True)
@@ -140,7 +154,7 @@ def run(args: argparse.Namespace, bus: object) -> int:
     if args.web or not display:
         return _serve_web(opened, args.web_port, args.file_port)
     print(f"ready: opening {', '.join(map(str, opened))} in the Rerun viewer", flush=True)
-    return _run_viewer([rerun_cli(), *(str(p) for p in opened)])
+    return _run_viewer([_rerun_cli(), *(str(p) for p in opened)])
 
 
 def _serve_web(files: list[Path], web_port: int, file_port: int) -> int:
@@ -153,7 +167,7 @@ def _serve_web(files: list[Path], web_port: int, file_port: int) -> int:
                          "--file-port PORT picks another (0: any free one)") from None
     try:
         # Given http addresses, rerun hosts only the viewer's page: no gRPC server, no data held.
-        command = [rerun_cli(), *server.urls, "--web-viewer", "--bind", "127.0.0.1",
+        command = [_rerun_cli(), *server.urls, "--web-viewer", "--bind", "127.0.0.1",
                    "--web-viewer-port", str(web_port)]
         print(f"ready: open {viewer_address(web_port, server.urls)} in a browser on this machine "
               f"(or forward ports {web_port} and {server.port} over ssh); serving "

@@ -9,7 +9,6 @@ import math
 import numpy as np
 import pytest
 
-from ease_agent.control.primitives import INDEX, PRIMITIVES
 from ease_agent.control.steering import Pid, PidGains, bearing_of, nearest_primitive
 from ease_agent.evaluation.baselines import STOP, OraclePid, RandomPolicy, StopPolicy, TrackerPid
 from ease_agent.evaluation.detector_pid import HogPid, first_choice, nearest
@@ -17,6 +16,7 @@ from ease_agent.evaluation.episodes import run_episodes
 from ease_agent.evaluation.hog import Detection
 from ease_agent.evaluation.policies import BASELINES, POLICIES, make_policy
 from sim_twin.env import EaseTrackEnv
+from sim_twin.task.primitives import INDEX, PRIMITIVES
 from sim_twin.world import TwinWorld, WorldConfig
 
 

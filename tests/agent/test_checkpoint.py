@@ -8,10 +8,10 @@ import pytest
 import torch
 
 from ease_agent import checkpoint
-from ease_agent.control.primitives import PrimitiveConfig
 from ease_agent.control.q_network import LstmQNetwork
 from ease_agent.perception.encoder import LITE0, STRIDE_16
 from ease_agent.perception.pipeline import Perception
+from sim_twin.task.primitives import PrimitiveConfig
 
 
 def model(twin_frames) -> checkpoint.AgentModel:  # type: ignore[no-untyped-def]

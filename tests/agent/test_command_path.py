@@ -7,9 +7,9 @@ import math
 
 import pytest
 
-from ease_agent.control.primitives import INDEX
 from ease_agent.evaluation.command_path import CommandPathConfig, LiveCommandPath
 from sim_twin.env import EaseTrackEnv
+from sim_twin.task.primitives import INDEX
 
 
 def heading_after(env: EaseTrackEnv | LiveCommandPath, frames: int, action: str = "turn_left") -> list[float]:

@@ -14,11 +14,11 @@ import pytest
 
 from ease_agent import checkpoint
 from ease_agent.control.controller import ControllerConfig, EaseController
-from ease_agent.control.primitives import INDEX
 from ease_agent.evaluation.baselines import StopPolicy
 from ease_agent.evaluation.episodes import ControllerPolicy, run_episodes
 from ease_agent.models import shipped
 from sim_twin import scenarios
+from sim_twin.task.primitives import INDEX
 
 # Learns, trains or compares learned behaviour: the suite runs it again under other CPU kernels.
 pytestmark = pytest.mark.learning

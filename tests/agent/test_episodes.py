@@ -7,13 +7,13 @@ from typing import Any
 
 import numpy as np
 
-from ease_agent.control.primitives import INDEX
 from ease_agent.evaluation.baselines import OraclePid, RandomPolicy
 from ease_agent.evaluation.episodes import run_episodes
 from ease_agent.evaluation.results import horizon_score
 from ease_agent.evaluation.runner import EvalConfig
-from ease_agent.evaluation.tracking import MAX_STEPS, SESSION_STEPS, prefix_score
 from sim_twin.env import EaseTrackEnv
+from sim_twin.task.primitives import INDEX
+from sim_twin.task.tracking import MAX_STEPS, SESSION_STEPS, prefix_score
 
 
 def test_the_same_seeds_give_the_same_scores_and_lengths_follow_the_rule() -> None:

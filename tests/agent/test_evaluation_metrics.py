@@ -8,7 +8,7 @@ import pytest
 
 from ease_agent.evaluation.boundaries import RELAXED, STRICT, match, mean_over
 from ease_agent.evaluation.intervals import t_interval, wilson_interval
-from ease_agent.evaluation.tracking import (
+from sim_twin.task.tracking import (
     EpisodeScore,
     in_view_share,
     kept_to_the_end,

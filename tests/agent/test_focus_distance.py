@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drivers.locobot.robots import D435_HEIGHT_M
 from ease_agent.control.steering import ATTENDED_HEIGHT_M, FOCUS_RANGE_M, distance_of, focal_px
+from robot_core.description import D435_HEIGHT_M
 from sim_twin.world import TwinWorld, WorldConfig
 
 SIZE = 224

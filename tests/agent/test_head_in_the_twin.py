@@ -10,10 +10,10 @@ import pytest
 from ease_agent import checkpoint
 from ease_agent.control.controller import ControllerConfig, EaseController
 from ease_agent.control.head import HeadConfig, column_after_pan
-from ease_agent.control.primitives import INDEX
 from ease_agent.evaluation.episodes import ControllerPolicy, run_episode
 from ease_agent.evaluation.policies import checkpoint_of
 from sim_twin.env import EaseTrackEnv
+from sim_twin.task.primitives import INDEX
 
 WIDTH = 224
 

@@ -32,10 +32,10 @@ import numpy as np
 import pytest
 
 from ease_agent.control.dqn import DqnConfig
-from ease_agent.control.primitives import INDEX
 from ease_agent.perception.encoder import EncoderConfig
 from ease_agent.perception.pipeline import PerceptionConfig, PerceptionResult
 from ease_agent.training.trainer import TrainConfig, Trainer
+from sim_twin.task.primitives import INDEX
 
 # Learns, trains or compares learned behaviour: the suite runs it again under other CPU kernels.
 pytestmark = pytest.mark.learning

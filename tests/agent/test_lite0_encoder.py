@@ -15,7 +15,6 @@ import torch
 from skimage import data
 
 from ease_agent import checkpoint
-from ease_agent.control.primitives import INDEX, PRIMITIVES
 from ease_agent.control.q_network import LstmQNetwork
 from ease_agent.perception.encoder import LITE0, STRIDE_16, EncoderConfig, EncoderWeightsError, FeatureEncoder
 from ease_agent.perception.lite0 import (
@@ -29,7 +28,7 @@ from ease_agent.perception.lite0 import (
     stride_16_and_last,
 )
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
-from firmware_bridge.protocols.kobuki.kinematics import velocity_to_wheels
+from sim_twin.task.primitives import INDEX, PRIMITIVES
 from sim_twin.world import TwinWorld, WorldConfig
 
 # ImageNet's classes: 281-285 are the domestic cats (tabby, tiger, Persian, Siamese, Egyptian).
@@ -144,7 +143,7 @@ def test_the_stride_16_stage_comes_from_the_same_pass_and_finds_a_walking_person
     for seed in (501, 502):
         world = TwinWorld(WorldConfig(scenario="room", seed=seed, target_bearing=0.0,
                                       target_actions=("walk",)))
-        world.robot.set_wheel_speeds(*velocity_to_wheels(turn.linear, turn.angular))
+        world.robot.drive(turn.linear, turn.angular)
         previous = None
         for _ in range(45):
             world.step(1 / 30)

@@ -11,12 +11,12 @@ import pytest
 from drive_configs import arm_config
 from waiting import wait_for
 
-from drivers.locobot.robots import LOCOBOT_WX250S, bus_watchdog_units
+from emulators.virtual_dynamixel import LOCOBOT_WX250S_SERVOS, Fault, VirtualDynamixelBus
 from firmware_bridge.bus.messages import JointCommand, PanTiltCommand
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
 from firmware_bridge.protocols.dynamixel.control_table import radians_to_ticks
-from sim_twin.firmware.virtual_dynamixel import LOCOBOT_WX250S_SERVOS, Fault, VirtualDynamixelBus
+from robot_core.description import LOCOBOT_WX250S, bus_watchdog_units
 
 pytestmark = pytest.mark.integration
 

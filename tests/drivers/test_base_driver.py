@@ -10,11 +10,11 @@ from pathlib import Path
 import pytest
 from waiting import wait_for
 
+from emulators.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
 from firmware_bridge.bus.messages import EmergencyStop, LinkState, VelocityCommand
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.profiles import open_session
 from firmware_bridge.bus.topics import Topic, spec
-from sim_twin.firmware.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
 
 pytestmark = pytest.mark.integration
 

@@ -13,21 +13,21 @@ from drive_configs import canopen_config
 from waiting import publish_for, wait_for
 
 from drivers.locobot import failsafe
-from drivers.locobot.base_canopen import DifferentialDrive
 from drivers.locobot.config import CanopenBaseConfig
+from emulators.virtual_cia402 import VirtualDriveBus
 from firmware_bridge.bus.messages import LinkState, VelocityCommand
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
 from firmware_bridge.links.can import CanConfig, open_network
 from firmware_bridge.protocols import cia402
-from sim_twin.firmware.virtual_cia402 import VirtualDriveBus
+from robot_core.differential_drive import DifferentialDrive, WheelGeometry
 
 pytestmark = pytest.mark.integration
 
 
 def test_differential_drive_kinematics_round_trip() -> None:
-    drive = DifferentialDrive(wheel_radius=0.05, track=0.3)
-    left, right = drive.wheel_speeds(0.2, 1.0)
+    drive = DifferentialDrive(WheelGeometry(radius=0.05, track=0.3))
+    left, right = drive.geometry.wheel_rates(0.2, 1.0)
     assert (left, right) == pytest.approx(((0.2 - 0.15) / 0.05, (0.2 + 0.15) / 0.05))
     drive.update(0.0, 0.0)
     x, y, theta = drive.update(left * 0.5, right * 0.5)  # half a second

@@ -18,12 +18,12 @@ import pytest
 from drive_configs import arm_config, canopen_config, emulated_config, kobuki_config
 from waiting import publish_for, wait_for
 
+from emulators.virtual_dynamixel import LOCOBOT_WX250S_SERVOS, VirtualDynamixelBus
+from emulators.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
 from firmware_bridge.bus.messages import JointCommand, VelocityCommand
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
 from firmware_bridge.protocols.dynamixel.control_table import radians_to_ticks
-from sim_twin.firmware.virtual_dynamixel import LOCOBOT_WX250S_SERVOS, VirtualDynamixelBus
-from sim_twin.firmware.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
 
 pytestmark = pytest.mark.integration
 EASE = str(Path(sys.executable).parent / "ease")
@@ -67,7 +67,8 @@ def driver_pid(config: Path, name: str) -> int | None:
             argv = (entry / "cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
-        if b"drivers.locobot.run" in argv and name.encode() in argv and str(config).encode() in argv:
+        runner = b"drivers.locobot.run" in argv or b"ease_cli.emulated_can" in argv  # the latter: CAN drives
+        if runner and name.encode() in argv and str(config).encode() in argv:
             return int(entry.name)
     return None
 

@@ -13,10 +13,10 @@ import pytest
 from processes import describe, pids_running
 from waiting import wait_for
 
+from emulators.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
 from firmware_bridge.bus.messages import VelocityCommand
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
-from sim_twin.firmware.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
 
 pytestmark = pytest.mark.integration
 

@@ -9,9 +9,9 @@ import uuid
 import pytest
 from waiting import wait_for
 
+from emulators.virtual_cia402 import VirtualDriveBus
 from firmware_bridge.links.can import CanConfig, CanLinkError, open_bus, open_network
 from firmware_bridge.protocols import cia402 as c
-from sim_twin.firmware.virtual_cia402 import VirtualDriveBus
 
 
 @pytest.fixture

@@ -8,16 +8,16 @@ import time
 import pytest
 from waiting import wait_for
 
-from firmware_bridge.links.serial import SerialConfig, SerialLink
-from firmware_bridge.protocols import dynamixel as d
-from firmware_bridge.protocols.dynamixel.control_table import Model
-from sim_twin.firmware.virtual_dynamixel import (
+from emulators.virtual_dynamixel import (
     LOCOBOT_WX250S_SERVOS,
     Fault,
     KinematicJoint,
     ServoSpec,
     VirtualDynamixelBus,
 )
+from firmware_bridge.links.serial import SerialConfig, SerialLink
+from firmware_bridge.protocols import dynamixel as d
+from firmware_bridge.protocols.dynamixel.control_table import Model
 
 ANSWERING = [s.id for s in LOCOBOT_WX250S_SERVOS if s.secondary_id == 255]
 

@@ -7,9 +7,10 @@ import time
 
 import pytest
 
+from drivers.locobot.kobuki_odometry import KobukiOdometry
+from emulators.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
 from firmware_bridge.links.serial import LinkLostError, SerialConfig, SerialLink
 from firmware_bridge.protocols import kobuki as k
-from sim_twin.firmware.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
 
 
 def _collect(link: SerialLink, parser: k.Parser, seconds: float) -> list[list]:
@@ -47,7 +48,7 @@ def test_feedback_streams_at_50_hz_and_extra_requests_are_answered(robot: Virtua
 def test_odometry_follows_a_commanded_arc(robot: VirtualKobuki) -> None:
     v, w = 0.2, 0.5  # an arc of radius 0.4 m to the left
     command = k.encode(k.BaseControl(*k.velocity_to_speed_radius(v, w)))
-    odometry = k.Odometry()
+    odometry = KobukiOdometry()
     parser = k.Parser()
     with SerialLink(SerialConfig(robot.path)) as link:
         deadline = time.monotonic() + 2.5

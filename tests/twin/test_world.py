@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from drivers.locobot.base_canopen import DifferentialDrive
-from firmware_bridge.protocols.kobuki.kinematics import WHEEL_RADIUS_M, WHEELBASE_M
+from robot_core.differential_drive import KOBUKI_WHEELS, DifferentialDrive
 from sim_twin import scenarios
 from sim_twin.people import Action, Script
 from sim_twin.world import TwinWorld, WorldConfig
@@ -43,7 +42,7 @@ def test_same_seed_gives_the_same_frames_and_truth() -> None:
 
 
 def test_the_robot_drives_as_commanded_and_wheel_odometry_follows(world: TwinWorld) -> None:
-    odometry = DifferentialDrive(WHEEL_RADIUS_M, WHEELBASE_M)
+    odometry = DifferentialDrive(KOBUKI_WHEELS)
     odometry.update(*world.robot.wheel_angles())
     world.robot.set_wheel_speeds(0.2, 0.2)
     for _ in range(100):  # 2 s
@@ -56,12 +55,12 @@ def test_the_robot_drives_as_commanded_and_wheel_odometry_follows(world: TwinWor
     world.robot.set_wheel_speeds(-0.1, 0.1)
     for _ in range(50):
         world.step(0.02)
-    assert world.robot.pose()[2] == pytest.approx(2 * 0.1 / WHEELBASE_M, abs=0.15)
+    assert world.robot.pose()[2] == pytest.approx(2 * 0.1 / KOBUKI_WHEELS.track, abs=0.15)
 
 
 def test_driving_into_a_wall_presses_the_bumper(world: TwinWorld) -> None:
     world.robot.set_wheel_speeds(-0.3, 0.3)  # turn to face the free side first
-    for _ in range(int(math.pi / (0.6 / WHEELBASE_M) / 0.02)):
+    for _ in range(int(math.pi / (0.6 / KOBUKI_WHEELS.track) / 0.02)):
         world.step(0.02)
     world.robot.set_wheel_speeds(0.3, 0.3)
     pressed = 0
@@ -140,7 +139,7 @@ def test_a_new_scenario_is_data_not_engine_code() -> None:
 @pytest.mark.parametrize("env_id", ["EaseTrack-Room-v0", "EaseTrack-City-v0", "EaseTrack-Urban-v0",
                                     "EaseTrack-Office-v0"])
 def test_gymnasium_environments_pass_the_checker(env_id: str) -> None:
-    env = gym.make(env_id, width=64, height=64)
+    env = gym.make(f"sim_twin.registration:{env_id}", width=64, height=64)
     check_env(env.unwrapped, skip_render_check=False)
     observation, info = env.reset(seed=1)
     assert observation.shape == (64, 64, 3) and {"bearing", "box", "action"} <= set(info)
@@ -148,7 +147,7 @@ def test_gymnasium_environments_pass_the_checker(env_id: str) -> None:
 
 
 def test_an_episode_ends_when_the_target_is_lost() -> None:
-    env = gym.make("EaseTrack-Room-v0", width=32, height=32)
+    env = gym.make("sim_twin.registration:EaseTrack-Room-v0", width=32, height=32)
     env.reset(seed=4)
     steps, terminated = 0, False
     while not terminated and steps < 500:

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from drivers.locobot.safety import BaseLimits, BaseSafety
+from robot_core.safety import BaseLimits, BaseSafety
 
 DT = 0.02
 

@@ -15,7 +15,7 @@ import pytest
 from drive_configs import emulated_config
 
 from drivers.locobot.config import RULES, ConfigError, load_drive_config, parse_drive_config
-from drivers.locobot.safety import BaseLimits
+from robot_core.safety import BaseLimits
 
 ROOT = Path(__file__).resolve().parents[2]
 EASE = str(Path(sys.executable).parent / "ease")

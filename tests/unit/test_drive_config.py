@@ -13,7 +13,7 @@ from drivers.locobot.config import (
     load_drive_config,
     parse_drive_config,
 )
-from drivers.locobot.robots import LOCOBOT_WX200, LOCOBOT_WX250S, MODELS
+from robot_core.description import LOCOBOT_WX200, LOCOBOT_WX250S, MODELS
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from emulators.pty import PseudoTerminal
 from firmware_bridge.links.serial import (
     BAUD_RATES,
     DeviceMissingError,
@@ -18,7 +19,6 @@ from firmware_bridge.links.serial import (
     SerialLinkError,
     UnsupportedBaudRateError,
 )
-from sim_twin.firmware.pty import PseudoTerminal
 
 
 @pytest.fixture

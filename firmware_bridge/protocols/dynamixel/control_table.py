@@ -54,6 +54,10 @@ class Item:
         return int.from_bytes(data[: self.size], "little", signed=self.signed)
 
 
+#: The X series' Baud Rate item (address 8): the rate of each value, in order.
+X_SERIES_BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
+
+
 class Model(enum.IntEnum):
     XM430_W350 = 1020
     XL430_W250 = 1060

@@ -1,4 +1,4 @@
-"""The Kobuki serial protocol: commands, feedback, a resyncing parser, kinematics, odometry."""
+"""The Kobuki serial protocol: commands, feedback, a resyncing parser, Base Control's motion encoding."""
 
 from firmware_bridge.protocols.kobuki.commands import (
     COMMANDS,
@@ -30,10 +30,7 @@ from firmware_bridge.protocols.kobuki.feedback import (
     UniqueDeviceId,
 )
 from firmware_bridge.protocols.kobuki.kinematics import (
-    Odometry,
-    Pose,
     speed_radius_to_velocity,
-    speed_radius_to_wheels,
     tick_delta,
     velocity_to_speed_radius,
 )
@@ -58,8 +55,8 @@ __all__ = [
     "COMMANDS", "FEEDBACK", "BaseControl", "BasicSensorData", "Charger", "CliffSensors",
     "CommandParser", "ControllerInfo", "Current", "DockingIR", "ExtraFlag", "FirmwareVersion",
     "GeneralPurposeInput", "GeneralPurposeOutput", "GetControllerGain", "Gpio", "HardwareVersion",
-    "Inertial", "Odometry", "PacketParser", "Parser", "ParserStats", "Pose", "RawGyro",
+    "Inertial", "PacketParser", "Parser", "ParserStats", "RawGyro",
     "RequestExtra", "SetControllerGain", "Sound", "SoundSequence", "SoundSequenceId",
-    "UniqueDeviceId", "encode", "speed_radius_to_velocity", "speed_radius_to_wheels",
+    "UniqueDeviceId", "encode", "speed_radius_to_velocity",
     "tick_delta", "velocity_to_speed_radius",
 ]

@@ -1,11 +1,9 @@
-"""Kobuki motion: (v, w) to the firmware's (speed, radius) and back, wheel speeds, odometry."""
+"""Kobuki motion as its firmware speaks it: (v, w) to Base Control's (speed, radius) and back,
+the wheel geometry and encoder ticks. Wheel speeds and odometry are `robot_core.differential_drive`'s."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-
-from firmware_bridge.protocols.kobuki.feedback import BasicSensorData
 
 WHEEL_RADIUS_M = 0.035
 WHEELBASE_M = 0.23
@@ -33,90 +31,20 @@ def velocity_to_speed_radius(v: float, w: float) -> tuple[int, int]:
     return _clamp_int16(speed), _clamp_int16(radius)
 
 
-def speed_radius_to_wheels(speed: int, radius: int) -> tuple[float, float]:
-    """What the firmware does with Base Control: left and right wheel speeds in m/s."""
+def speed_radius_to_velocity(speed: int, radius: int) -> tuple[float, float]:
+    """What the firmware makes of Base Control: body velocity (m/s, rad/s), the inverse of
+    `velocity_to_speed_radius` up to its rounding. `speed` is the outer wheel's (mm/s); the arc's
+    centre is on the left for a positive radius."""
     half_base_mm = 1000.0 * WHEELBASE_M / 2.0
     if radius == 0:
-        return speed / 1000.0, speed / 1000.0
+        return speed / 1000.0, 0.0
     if radius == 1:
-        return -speed / 1000.0, speed / 1000.0
-    # `speed` is the outer wheel's; the arc's centre is on the left for a positive radius.
+        return 0.0, speed / half_base_mm
     w = speed / (radius + math.copysign(half_base_mm, radius))
-    return w * (radius - half_base_mm) / 1000.0, w * (radius + half_base_mm) / 1000.0
-
-
-def wheels_to_velocity(left: float, right: float) -> tuple[float, float]:
-    return (left + right) / 2.0, (right - left) / WHEELBASE_M
-
-
-def velocity_to_wheels(linear: float, angular: float) -> tuple[float, float]:
-    """Body velocity (m/s, rad/s) to (left, right) wheel speeds in m/s; inverse of the above."""
-    half = angular * WHEELBASE_M / 2.0
-    return linear - half, linear + half
-
-
-def speed_radius_to_velocity(speed: int, radius: int) -> tuple[float, float]:
-    """Inverse of `velocity_to_speed_radius` (up to its rounding)."""
-    return wheels_to_velocity(*speed_radius_to_wheels(speed, radius))
+    return w * radius / 1000.0, w
 
 
 def tick_delta(current: int, last: int) -> int:
     """Signed change of a 16-bit counter that wraps."""
     delta = (current - last) & 0xFFFF
     return delta - 0x10000 if delta >= 0x8000 else delta
-
-
-@dataclass(frozen=True)
-class Pose:
-    x: float = 0.0
-    y: float = 0.0
-    theta: float = 0.0
-    linear: float = 0.0
-    angular: float = 0.0
-
-
-class Odometry:
-    """Pose from encoder ticks and the firmware's wrapping timestamp, heading from the gyro.
-
-    The heading is the gyro angle offset by its first reading, as the vendor's ROS layer does;
-    without a gyro reading it is integrated from the wheels.
-    """
-
-    def __init__(self) -> None:
-        self._last: BasicSensorData | None = None
-        self._gyro_offset: float | None = None
-        self.pose = Pose()
-
-    def update(self, basic: BasicSensorData, gyro_angle_rad: float | None = None) -> Pose:
-        if gyro_angle_rad is not None and self._gyro_offset is None:
-            self._gyro_offset = gyro_angle_rad
-        last, self._last = self._last, basic
-        if last is None:
-            if gyro_angle_rad is not None:
-                self.pose = Pose(self.pose.x, self.pose.y, 0.0)
-            return self.pose
-        left = RADIANS_PER_TICK * tick_delta(basic.left_encoder, last.left_encoder)
-        right = RADIANS_PER_TICK * tick_delta(basic.right_encoder, last.right_encoder)
-        ds = WHEEL_RADIUS_M * (left + right) / 2.0
-        d_theta_wheels = WHEEL_RADIUS_M * (right - left) / WHEELBASE_M
-        dt = ((basic.timestamp_ms - last.timestamp_ms) & 0xFFFF) / 1000.0
-        old = self.pose
-        if gyro_angle_rad is not None and self._gyro_offset is not None:
-            theta = _wrap(gyro_angle_rad - self._gyro_offset)
-            d_theta = _wrap(theta - old.theta)
-        else:
-            d_theta = d_theta_wheels
-            theta = _wrap(old.theta + d_theta)
-        heading = old.theta + d_theta / 2.0  # midpoint rule along the arc
-        self.pose = Pose(
-            x=old.x + ds * math.cos(heading),
-            y=old.y + ds * math.sin(heading),
-            theta=theta,
-            linear=ds / dt if dt > 0 else old.linear,
-            angular=d_theta / dt if dt > 0 else old.angular,
-        )
-        return self.pose
-
-
-def _wrap(angle: float) -> float:
-    return math.atan2(math.sin(angle), math.cos(angle))

@@ -3,11 +3,10 @@ contact sensors out. A kinematic body backs it until the physics twin does."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Protocol
 
-from firmware_bridge.protocols.kobuki.kinematics import WHEEL_RADIUS_M, WHEELBASE_M
+from robot_core.differential_drive import KOBUKI_WHEELS, DifferentialDrive
 
 
 @dataclass(frozen=True)
@@ -35,11 +34,23 @@ class KinematicKobuki:
     """A differential drive that does exactly what its wheels are told; contacts are set by hand."""
 
     def __init__(self) -> None:
-        self.x = self.y = self.heading = 0.0
+        self._drive = DifferentialDrive(KOBUKI_WHEELS)
         self.left_wheel_rad = self.right_wheel_rad = 0.0
         self._left = self._right = 0.0
         self.bumper = self.cliff = self.wheel_drop = 0
         self.battery_v = 16.2
+
+    @property
+    def x(self) -> float:
+        return self._drive.x
+
+    @property
+    def y(self) -> float:
+        return self._drive.y
+
+    @property
+    def heading(self) -> float:
+        return self._drive.theta
 
     def set_wheel_speeds(self, left_m_s: float, right_m_s: float) -> None:
         self._left, self._right = left_m_s, right_m_s
@@ -48,14 +59,10 @@ class KinematicKobuki:
         left, right = self._left, self._right
         if self.wheel_drop or self.cliff:
             left = right = 0.0  # a lifted or overhanging base does not travel (stays simple)
-        linear, angular = (left + right) / 2.0, (right - left) / WHEELBASE_M
-        mid = self.heading + angular * dt / 2.0
-        self.x += linear * dt * math.cos(mid)
-        self.y += linear * dt * math.sin(mid)
-        self.heading = math.atan2(math.sin(self.heading + angular * dt),
-                                  math.cos(self.heading + angular * dt))
-        self.left_wheel_rad += left * dt / WHEEL_RADIUS_M
-        self.right_wheel_rad += right * dt / WHEEL_RADIUS_M
+        angular = KOBUKI_WHEELS.body_velocity(left, right)[1]
+        self._drive.advance(left * dt, right * dt)
+        self.left_wheel_rad += left * dt / KOBUKI_WHEELS.radius
+        self.right_wheel_rad += right * dt / KOBUKI_WHEELS.radius
         return KobukiReadings(
             left_wheel_rad=self.left_wheel_rad, right_wheel_rad=self.right_wheel_rad,
             heading_rad=self.heading, angular_rate_rad_s=angular, bumper=self.bumper,

@@ -34,7 +34,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
-from drivers.locobot.robots import LOCOBOT_WX250S, ArmModel
+from emulators.emulator import EmulatedDevice
+from emulators.pty import PseudoTerminal
 from firmware_bridge.protocols.dynamixel import packets as p
 from firmware_bridge.protocols.dynamixel.control_table import (
     BUS_WATCHDOG_EXPIRED,
@@ -44,13 +45,13 @@ from firmware_bridge.protocols.dynamixel.control_table import (
     TABLES,
     TICKS_PER_REVOLUTION,
     WATCHDOG_LOCKED_GOALS,
+    X_SERIES_BAUD_RATES,
     Access,
     Model,
     radians_to_ticks,
 )
 from firmware_bridge.protocols.dynamixel.errors import HardwareError
-from sim_twin.firmware.emulator import EmulatedDevice
-from sim_twin.firmware.pty import PseudoTerminal
+from robot_core.description import LOCOBOT_WX250S, ArmModel
 
 E = p.StatusErrorCode
 
@@ -300,6 +301,7 @@ class BusCounters:
     instructions: int = 0
     statuses_sent: int = 0
     by_instruction: dict[str, int] = field(default_factory=dict)
+    wrong_rate_bytes: int = 0  # received while the host's line ran at no servo's rate
 
 
 class VirtualDynamixelBus(EmulatedDevice):
@@ -335,12 +337,25 @@ class VirtualDynamixelBus(EmulatedDevice):
                 with self._lock:
                     self.expire_watchdogs(time.monotonic())
                 continue
+            if not self._at_servo_rate():
+                self.counters.wrong_rate_bytes += len(data)
+                continue
             for packet in self._parser.feed(data):
                 if not packet.is_status:
                     with self._lock:
                         replies = self.handle(packet, time.monotonic())
                     for reply in replies:
                         self.pty.write(reply)
+
+    def _at_servo_rate(self) -> bool:
+        """Whether the host's line runs at a rate some servo listens at (its Baud Rate item): at
+        any other the servos see framing errors, never a packet, and stay silent."""
+        host = self.pty.line_rate()
+        if host is None:
+            return True  # a rate termios cannot name: do not second-guess it
+        with self._lock:
+            rates = {X_SERIES_BAUD_RATES[servo.get("baud_rate")] for servo in self.servos}
+        return host in rates
 
     # -- dispatch ---------------------------------------------------------------------------
 

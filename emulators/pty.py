@@ -6,9 +6,14 @@ import contextlib
 import errno
 import os
 import select
+import termios
 import time
 import tty
 from pathlib import Path
+
+from firmware_bridge.links.serial import BAUD_RATES
+
+_RATE_OF_SPEED = {speed: rate for rate, speed in BAUD_RATES.items()}
 
 
 class PseudoTerminal:
@@ -57,6 +62,19 @@ class PseudoTerminal:
     @property
     def path(self) -> str:
         return str(self._link) if self._link is not None else self.slave_name
+
+    def line_rate(self) -> int | None:
+        """The baud rate the host set on its end (None: unplugged, or a rate we do not name).
+        A pty carries bytes at any rate; the emulators compare this with their own to behave like
+        a UART at the wrong rate, which receives only garbage."""
+        slave = self._slave
+        if slave is None:
+            return None
+        try:
+            speed = termios.tcgetattr(slave)[4]
+        except (OSError, termios.error):
+            return None
+        return _RATE_OF_SPEED.get(speed)
 
     @property
     def plugged(self) -> bool:

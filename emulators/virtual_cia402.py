@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import canopen
 
+from emulators.emulator import EmulatedDevice
 from firmware_bridge.links.can import CanConfig, open_network
 from firmware_bridge.protocols import cia402 as c
-from sim_twin.firmware.emulator import EmulatedDevice
 
 #: Statusword of each state (canopen's SW_MASK values).
 _STATUSWORD = {state: value for state, (_, value) in c.State402.SW_MASK.items()}

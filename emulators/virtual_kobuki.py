@@ -17,12 +17,13 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from emulators.emulator import EmulatedDevice
+from emulators.kobuki_body import KinematicKobuki, KobukiBody, KobukiReadings
+from emulators.pty import PseudoTerminal
 from firmware_bridge.protocols import kobuki as k
 from firmware_bridge.protocols.kobuki.framing import frame, sub_payload
 from firmware_bridge.protocols.kobuki.kinematics import RADIANS_PER_TICK
-from sim_twin.firmware.emulator import EmulatedDevice
-from sim_twin.firmware.kobuki_body import KinematicKobuki, KobukiBody, KobukiReadings
-from sim_twin.firmware.pty import PseudoTerminal
+from robot_core.differential_drive import KOBUKI_WHEELS
 
 
 @dataclass
@@ -122,7 +123,9 @@ class VirtualKobuki(EmulatedDevice):
                 self.state.base_control = command
                 self.state.base_controls_received += 1
                 self.state.base_control_log.append((time.monotonic(), command))
-                self.body.set_wheel_speeds(*k.speed_radius_to_wheels(command.speed, command.radius))
+                # What the firmware does with Base Control: the arc's body velocity, on its wheels.
+                linear, angular = k.speed_radius_to_velocity(command.speed, command.radius)
+                self.body.set_wheel_speeds(*KOBUKI_WHEELS.rim_speeds(linear, angular))
             elif isinstance(command, k.RequestExtra):
                 self._pending_extra |= command.flags
             elif isinstance(command, k.GeneralPurposeOutput):

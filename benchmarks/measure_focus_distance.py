@@ -38,7 +38,7 @@ from ease_agent.control.steering import (
 )
 from ease_agent.evaluation.baselines import OraclePid
 from ease_agent.evaluation.episodes import run_episode
-from ease_agent.models import shipped
+from ease_agent.shipped import shipped
 from robot_core.description import D435_HEIGHT_M
 from sim_twin.env import EaseTrackEnv
 

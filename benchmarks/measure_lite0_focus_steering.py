@@ -30,10 +30,10 @@ from ease_agent import checkpoint
 from ease_agent.control.controller import ControllerConfig, EaseController
 from ease_agent.evaluation.baselines import OraclePid, StopPolicy
 from ease_agent.evaluation.episodes import ControllerPolicy, EpisodeTrace, run_episodes
-from ease_agent.models import DEFAULT_CHECKPOINT
 from ease_agent.perception.encoder import LITE0, STRIDE_16, EncoderConfig
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
 from ease_agent.perception.predictor import PredictorConfig
+from ease_agent.shipped import DEFAULT_CHECKPOINT
 
 TUNING_SEEDS = (30, 31, 32, 33)  # outside the headline table's 0-19, as the focus PID was tuned on
 

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import argparse
 import logging
-import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from firmware_bridge.bus import options as bus
 from firmware_bridge.bus.options import BusOptions, BusOptionsError, add_bus_options
 from firmware_bridge.bus.topics import Topic
+from firmware_bridge.config_file import ConfigError, read_config
 
 if TYPE_CHECKING:
     from sim_twin.scenarios import Scenario
@@ -96,6 +98,28 @@ def parse_actions(text: str) -> tuple[str, ...]:
     return names
 
 
+@dataclass(frozen=True)
+class ConfigOption:
+    """A command-line option that sets one field of a config dataclass. Its default is the
+    dataclass's, never restated here: the option stays None unless given (`given_fields`)."""
+
+    flag: str
+    field: str
+    type: Callable[[str], Any]
+    help: str
+    config: str  # the dataclass's name, for the help text ("default: TrainConfig.steps")
+
+    def add_to(self, parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+        parser.add_argument(self.flag, dest=self.field, type=self.type, default=None,
+                            metavar=self.flag.lstrip("-").upper().replace("-", "_"),
+                            help=f"{self.help} (default: {self.config}.{self.field})")
+
+
+def given_fields(args: argparse.Namespace, options: tuple[ConfigOption, ...]) -> dict[str, Any]:
+    """The fields the user set on the command line; the dataclass keeps its defaults for the rest."""
+    return {o.field: getattr(args, o.field) for o in options if getattr(args, o.field) is not None}
+
+
 class UsageError(Exception):
     """A mistake the user can fix; printed without a traceback, exit status 2."""
 
@@ -109,15 +133,11 @@ def add_common_options(parser: argparse.ArgumentParser) -> None:
 
 
 def load_config(path: Path | None) -> dict[str, Any]:
-    if path is None:
-        return {}
+    """The config file's tables, read as every process `ease` starts reads it."""
     try:
-        with path.open("rb") as file:
-            return tomllib.load(file)
-    except FileNotFoundError:
-        raise UsageError(f"config file {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UsageError(f"config file {path} is not valid TOML: {exc}") from None
+        return read_config(path)
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def bus_options(args: argparse.Namespace, config: dict[str, Any]) -> BusOptions:

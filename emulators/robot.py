@@ -20,7 +20,7 @@ from emulators.camera_clip import write_clip
 from emulators.emulator import EmulatedDevice
 from emulators.virtual_dynamixel import VirtualDynamixelBus, servos_of
 from emulators.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
-from robot_core.description import MODELS
+from robot_core.description import ARMS
 
 log = logging.getLogger(__name__)
 
@@ -51,7 +51,7 @@ class EmulatedRobot:
             self.devices.append(VirtualKobuki(VirtualKobukiConfig(link=str(config.kobuki_link))))
         if config.dynamixel_link is not None:
             config.dynamixel_link.parent.mkdir(parents=True, exist_ok=True)
-            servos = [s for s in servos_of(MODELS[config.arm_model])
+            servos = [s for s in servos_of(ARMS[config.arm_model])
                       if s.id not in config.missing_servo_ids]
             self.devices.append(VirtualDynamixelBus(servos, link=str(config.dynamixel_link)))
         clip = config.clip

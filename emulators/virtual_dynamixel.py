@@ -47,11 +47,11 @@ from firmware_bridge.protocols.dynamixel.control_table import (
     WATCHDOG_LOCKED_GOALS,
     X_SERIES_BAUD_RATES,
     Access,
-    Model,
+    ServoModel,
     radians_to_ticks,
 )
 from firmware_bridge.protocols.dynamixel.errors import HardwareError
-from robot_core.description import LOCOBOT_WX250S, ArmModel
+from robot_core.description import LOCOBOT_WX250S, ArmDescription
 
 E = p.StatusErrorCode
 
@@ -68,7 +68,7 @@ class Fault(enum.Enum):
 @dataclass(frozen=True)
 class ServoSpec:
     id: int
-    model: Model
+    model: ServoModel
     name: str = ""
     secondary_id: int = 255  # 255: none; else the id of the master this shadow follows
     drive_mode: int = 0
@@ -76,7 +76,7 @@ class ServoSpec:
     max_position: int = 4095
 
 
-def servos_of(arm: ArmModel) -> tuple[ServoSpec, ...]:
+def servos_of(arm: ArmDescription) -> tuple[ServoSpec, ...]:
     """The servos a LoCoBot arm variant has on its bus, shadows included, from its description."""
     specs = []
     for joint in arm.joints:

@@ -13,17 +13,17 @@ from dataclasses import dataclass
 from firmware_bridge.protocols.dynamixel.control_table import (
     BUS_WATCHDOG_MAX_UNITS,
     BUS_WATCHDOG_UNIT_S,
-    Model,
+    ServoModel,
 )
 
-XM, XL, XL2 = Model.XM430_W350, Model.XL430_W250, Model.XL430_2_W250
+XM, XL, XL2 = ServoModel.XM430_W350, ServoModel.XL430_W250, ServoModel.XL430_2_W250
 
 
 @dataclass(frozen=True)
 class JointSpec:
     name: str
     servo_id: int
-    model: Model
+    model: ServoModel
     min_rad: float
     max_rad: float
     sleep_rad: float = 0.0
@@ -39,7 +39,7 @@ class JointSpec:
 
 
 @dataclass(frozen=True)
-class ArmModel:
+class ArmDescription:
     name: str
     joints: tuple[JointSpec, ...]
     #: The servos' Bus Watchdog (address 98): they stop by themselves this long after the last
@@ -67,7 +67,7 @@ _ALMOST_PI = math.radians(179.0)
 _PAN = math.radians(90.0)
 _TILT_MIN, _TILT_MAX = math.radians(-90.0), math.radians(75.0)
 
-LOCOBOT_WX250S = ArmModel("locobot_wx250s", (
+LOCOBOT_WX250S = ArmDescription("locobot_wx250s", (
     JointSpec("waist", 1, XM, -_ALMOST_PI, _ALMOST_PI),
     JointSpec("shoulder", 2, XM, math.radians(-108), math.radians(114), -1.1, shadow_ids=(3,)),
     JointSpec("elbow", 4, XM, math.radians(-123), math.radians(92), 1.55, shadow_ids=(5,)),
@@ -79,7 +79,7 @@ LOCOBOT_WX250S = ArmModel("locobot_wx250s", (
     JointSpec("tilt", 11, XL2, _TILT_MIN, _TILT_MAX, reverse=True, time_based_profile=False),
 ))
 
-LOCOBOT_WX200 = ArmModel("locobot_wx200", (
+LOCOBOT_WX200 = ArmDescription("locobot_wx200", (
     JointSpec("waist", 1, XL, -_ALMOST_PI, _ALMOST_PI),
     JointSpec("shoulder", 2, XL, math.radians(-108), math.radians(113), -1.1, shadow_ids=(3,)),
     JointSpec("elbow", 4, XL, math.radians(-108), math.radians(92), 1.55),
@@ -90,7 +90,7 @@ LOCOBOT_WX200 = ArmModel("locobot_wx200", (
     JointSpec("tilt", 9, XL2, _TILT_MIN, _TILT_MAX, reverse=True, time_based_profile=False),
 ))
 
-MODELS = {m.name: m for m in (LOCOBOT_WX250S, LOCOBOT_WX200)}
+ARMS = {m.name: m for m in (LOCOBOT_WX250S, LOCOBOT_WX200)}
 
 #: The LoCoBot's camera, a RealSense D435 on the pan/tilt head: its colour stream's field of view.
 #: The twin renders with it and the agent's steering turns image columns into bearings with it.
@@ -105,7 +105,7 @@ D435_HEIGHT_M = 0.634
 WATCHDOG_MIN_PERIODS = 5
 
 
-def bus_watchdog_units(arm: ArmModel, rate_hz: float) -> int:
+def bus_watchdog_units(arm: ArmDescription, rate_hz: float) -> int:
     """The Bus Watchdog value (20-ms units) for `arm` read at `rate_hz`: its description's time,
     at least WATCHDOG_MIN_PERIODS read periods, at most what the item holds (2.54 s: still 2.5
     periods at the slowest rate a config allows, 1 Hz)."""
@@ -119,7 +119,7 @@ class JointCommandError(ValueError):
 
 
 def check_joint_command(
-    arm: ArmModel, names: tuple[str, ...], positions: tuple[float, ...]
+    arm: ArmDescription, names: tuple[str, ...], positions: tuple[float, ...]
 ) -> dict[JointSpec, float]:
     """Goal angle per joint, or JointCommandError naming the joint, the value and the limit.
 

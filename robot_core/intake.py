@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from firmware_bridge.bus.estop import EstopIntake
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
-from robot_core.description import ArmModel, JointCommandError, JointSpec, check_joint_command
+from robot_core.description import ArmDescription, JointCommandError, JointSpec, check_joint_command
 from robot_core.safety import BaseSafety
 
 log = logging.getLogger(__name__)
@@ -50,7 +50,7 @@ class JointGoals:
 
 
 class JointCommandIntake:
-    def __init__(self, node: Node, arm: ArmModel) -> None:
+    def __init__(self, node: Node, arm: ArmDescription) -> None:
         self.arm = arm
         self.joint_commands = node.subscribe(Topic.ARM_JOINT_COMMAND, capacity=32)
         self.pan_tilt_commands = node.subscribe(Topic.PAN_TILT_COMMAND, capacity=32)

@@ -20,7 +20,7 @@ from sim_twin.bodies import Link, Shape, build
 from sim_twin.bullet import BulletClient, p, quiet_c_output
 from sim_twin.crossers import Crosser
 from sim_twin.people import ActionSpan, Clothes, Person, random_script, tracking_script
-from sim_twin.robot_model import BODY_RADIUS, LoCoBotModel
+from sim_twin.robot_body import BODY_RADIUS, LoCoBotModel
 from sim_twin.task.tracking import EXPECTED_DISTANCE_M, tracking_reward
 
 PHYSICS_HZ = 240

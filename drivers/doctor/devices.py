@@ -20,8 +20,8 @@ from drivers.locobot.config import (
 from firmware_bridge.links.serial import SerialConfig, SerialLink, SerialLinkError
 from firmware_bridge.protocols import dynamixel as d
 from firmware_bridge.protocols import kobuki as k
-from firmware_bridge.protocols.dynamixel.control_table import Model
-from robot_core.description import MODELS
+from firmware_bridge.protocols.dynamixel.control_table import ServoModel
+from robot_core.description import ARMS
 
 
 def kobuki(config: KobukiBaseConfig) -> list[Finding]:
@@ -69,7 +69,7 @@ def _other_rate(config: ArmConfig, ids: list[int]) -> int | None:
 
 def _model_name(number: int) -> str:
     try:
-        return Model(number).name
+        return ServoModel(number).name
     except ValueError:
         return f"model {number}"
 
@@ -79,7 +79,7 @@ def dynamixel(config: ArmConfig) -> list[Finding]:
                            SerialConfig(config.port, config.baud, udev_hint=DYNAMIXEL_UDEV_HINT))
     if link is None:
         return [port, Finding("dynamixel servos", Verdict.SKIP, "their port did not open")]
-    arm = MODELS[config.model]
+    arm = ARMS[config.model]
     expected = {j.servo_id: j.model for j in arm.joints}
     expected.update({shadow: j.model for j in arm.joints for shadow in j.shadow_ids})
     scan = sorted(set(range(0, 21)) | set(expected))  # the ids a LoCoBot's bus could carry, and more

@@ -32,15 +32,15 @@ from firmware_bridge.protocols.dynamixel.control_table import (
     BUS_WATCHDOG_EXPIRED,
     BUS_WATCHDOG_UNIT_S,
     TABLES,
-    Model,
+    ServoModel,
     current_units_to_amperes,
     radians_to_ticks,
     ticks_to_radians,
     velocity_units_to_rad_s,
 )
 from robot_core.description import (
-    MODELS,
-    ArmModel,
+    ARMS,
+    ArmDescription,
     JointSpec,
     bus_watchdog_units,
 )
@@ -52,7 +52,7 @@ log = logging.getLogger(__name__)
 
 # One sync read covers Present Current/Load (126, 2), Velocity (128, 4) and Position (132, 4).
 STATE_ADDRESS, STATE_LENGTH = 126, 10
-_X_SERIES = TABLES[Model.XM430_W350]  # the items used here sit at the same address on every model
+_X_SERIES = TABLES[ServoModel.XM430_W350]  # the items used here sit at the same address on every model
 
 
 def _address(item: str) -> int:
@@ -86,11 +86,11 @@ def _i32(value: int) -> bytes:
 
 class ArmDriver:
     def __init__(self, node: Node, config: ArmConfig) -> None:
-        if config.model not in MODELS:
-            raise DeviceRefused(f"unknown arm model {config.model!r}; known: {', '.join(MODELS)}")
+        if config.model not in ARMS:
+            raise DeviceRefused(f"unknown arm model {config.model!r}; known: {', '.join(ARMS)}")
         self.node = node
         self.config = config
-        self.arm: ArmModel = MODELS[config.model]
+        self.arm: ArmDescription = ARMS[config.model]
         self.watchdog_units = bus_watchdog_units(self.arm, config.rate_hz)
         self.watchdog_s = self.watchdog_units * BUS_WATCHDOG_UNIT_S
         #: When this driver last sent the servos an instruction (what feeds their watchdog).
@@ -245,7 +245,7 @@ class ArmDriver:
             positions.append(ticks_to_radians(position))
             velocities.append(velocity_units_to_rad_s(velocity))
             # XM430s measure current; the XL430s' load is not a current, so 0 stands for unknown.
-            efforts.append(current_units_to_amperes(load) if joint.model is Model.XM430_W350 else 0.0)
+            efforts.append(current_units_to_amperes(load) if joint.model is ServoModel.XM430_W350 else 0.0)
         return JointStates(names=self.arm.names, positions=tuple(positions),
                            velocities=tuple(velocities), efforts=tuple(efforts))
 

@@ -13,15 +13,15 @@ ConfigError naming the file, the key, the value and what is allowed.
 from __future__ import annotations
 
 import json
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
 from firmware_bridge.bus.topics import CAMERA_FPS
+from firmware_bridge.config_file import ConfigError, read_config
 from firmware_bridge.links.serial import BAUD_RATES
 from firmware_bridge.protocols.dynamixel.control_table import X_SERIES_BAUD_RATES
-from robot_core.description import MODELS
+from robot_core.description import ARMS
 from robot_core.differential_drive import KOBUKI_WHEELS
 from robot_core.safety import LIMIT_RANGES, BaseLimits, Range, is_real
 
@@ -29,10 +29,6 @@ KOBUKI_UDEV_HINT = ("Install the Kobuki udev rule (docs/hardware.md) so that /de
                     "or set [base] port to the device.")
 DYNAMIXEL_UDEV_HINT = ("Install the U2D2 udev rule (docs/hardware.md) so that /dev/ttyDXL exists, "
                        "or set [arm] port to the device.")
-
-
-class ConfigError(ValueError):
-    """A config file that cannot be used, with what to change."""
 
 
 @dataclass(frozen=True)
@@ -224,7 +220,7 @@ RULES: dict[type, dict[str, Rule | Section]] = {
     ArmConfig: {
         "port": Text(),
         "baud": Choice(DYNAMIXEL_BAUD_RATES, "the X-series rates this serial link can set"),
-        "model": Choice(tuple(MODELS)),
+        "model": Choice(tuple(ARMS)),
         "rate_hz": Number(Range(1.0, 1000.0, "Hz")),
         "latency_timer_ms": Number(Range(1.0, 255.0, "ms", why="the FTDI latency timer")),
     },
@@ -310,25 +306,3 @@ def _parse(data: dict[str, Any]) -> DriveConfig:
 
 def load_drive_config(path: Path) -> DriveConfig:
     return parse_drive_config(read_config(path))
-
-
-class ConfigFile(dict[str, Any]):
-    """A config file's tables, remembering the file so that errors found later can name it (a
-    driver process reads the tables once for both its config and its [bus] table)."""
-
-    def __init__(self, tables: dict[str, Any], path: Path) -> None:
-        super().__init__(tables)
-        self.path = path
-
-
-def read_config(path: Path) -> ConfigFile:
-    """The TOML file's tables, or a ConfigError naming the file."""
-    try:
-        with path.open("rb") as file:
-            return ConfigFile(tomllib.load(file), path)
-    except FileNotFoundError:
-        raise ConfigError(f"config file {path} does not exist") from None
-    except OSError as exc:  # a folder, no permission: one line, not a traceback
-        raise ConfigError(f"cannot read config file {path}: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None

@@ -30,7 +30,7 @@ from drivers.locobot.config import (
 from firmware_bridge.links.serial import SerialConfig, SerialLink, SerialLinkError
 from firmware_bridge.protocols import kobuki as k
 from firmware_bridge.protocols.dynamixel.control_table import BUS_WATCHDOG_UNIT_S
-from robot_core.description import MODELS, bus_watchdog_units
+from robot_core.description import ARMS, bus_watchdog_units
 
 #: Zero commands sent, 20 ms apart, in case one is lost on the line.
 STOP_REPEATS = 3
@@ -105,7 +105,7 @@ def stop_base(config: KobukiBaseConfig | CanopenBaseConfig) -> str:
 
 def arm_failsafe(config: ArmConfig) -> str:
     """Nothing to send: the servos' own watchdog stops them (the module's docstring says why)."""
-    watchdog_ms = 1000 * BUS_WATCHDOG_UNIT_S * bus_watchdog_units(MODELS[config.model], config.rate_hz)
+    watchdog_ms = 1000 * BUS_WATCHDOG_UNIT_S * bus_watchdog_units(ARMS[config.model], config.rate_hz)
     return (f"nothing sent: the servos' bus watchdog stops them {watchdog_ms:.0f} ms after the "
             "driver's last instruction")
 

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from ease_agent.control.q_network import LstmQNetwork
-from ease_agent.control.replay import SequenceReplay
+from ease_agent.control.replay_buffer import SequenceReplay
 from ease_agent.optim import adam, load_optimiser_state
 
 LstmState = tuple[torch.Tensor, torch.Tensor]

@@ -9,7 +9,7 @@ import hashlib
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ease_agent.models import shipped
+from ease_agent.shipped import shipped
 
 if TYPE_CHECKING:
     from ease_agent.control.controller import ControllerConfig

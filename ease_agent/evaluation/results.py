@@ -11,11 +11,11 @@ import statistics
 from collections.abc import Sequence
 from typing import Any
 
-from ease_agent.evaluation.boundaries import RELAXED, STRICT, match, mean_over
+from ease_agent.evaluation.boundary_scores import RELAXED, STRICT, match, mean_over
 from ease_agent.evaluation.episodes import EpisodeTrace
 from ease_agent.evaluation.intervals import t_interval, wilson_interval
 from ease_agent.evaluation.segmentation import MATCHINGS, score, segments
-from ease_agent.evaluation.summaries import summary_score
+from ease_agent.evaluation.summary_scores import summary_score
 from ease_agent.perception.boundaries import DetectorConfig, detect
 from sim_twin.task.tracking import (
     EpisodeScore,

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from ease_agent import COMMAND_SOURCE
-from ease_agent.evaluation.boundaries import RELAXED, mean_over
+from ease_agent.evaluation.boundary_scores import RELAXED, mean_over
 from firmware_bridge.bus.messages import AgentStatus, EventBoundary, GroundTruth, VelocityCommand
 from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic

@@ -39,7 +39,7 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class PretrainConfig:
     scenarios: tuple[str, ...] = ("room", "city", "urban", "office")
-    episodes: int = 48
+    episodes: int = 64  # what the documented encoder was trained on (docs/control.md)
     frames_per_episode: int = 60  # labelled frames kept from each episode
     frame_stride: int = 3  # camera frames between kept ones (neighbours are near copies)
     held_out: float = 0.15  # share of episodes kept for validation

@@ -28,12 +28,12 @@ from ease_agent.control.command_filter import (
     FilterInputs,
 )
 from ease_agent.control.controller import ControllerConfig, Decision, EaseController
-from ease_agent.models import DEFAULT_CHECKPOINT
 from ease_agent.perception.publishing import PerceptionPublisher
 from ease_agent.review.sample import ReviewSample
 from ease_agent.runtime.adaptation import OnlineAdaptation
 from ease_agent.runtime.frames import SequenceCounter, UnusableFrame, frame_to_rgb
 from ease_agent.runtime.offpath import OffPathWorker
+from ease_agent.shipped import DEFAULT_CHECKPOINT
 from firmware_bridge.bus.estop import EstopIntake, EstopLatch
 from firmware_bridge.bus.messages import AgentState, AgentStatus, PanTiltCommand, RawImage, VelocityCommand
 from firmware_bridge.bus.node import Node

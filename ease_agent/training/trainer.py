@@ -35,7 +35,7 @@ import torch
 
 from ease_agent import checkpoint
 from ease_agent.control.dqn import DqnConfig, DqnLearner, QPolicy, UpdateStats, epsilon
-from ease_agent.control.replay import NO_ACTION
+from ease_agent.control.replay_buffer import NO_ACTION
 from ease_agent.control.reward import VARIANTS, reward
 from ease_agent.optim import load_optimiser_state
 from ease_agent.perception.pipeline import Perception, PerceptionConfig, PerceptionResult

@@ -6,11 +6,25 @@ import argparse
 import threading
 from pathlib import Path
 
-from ease_cli.options import STEERING, BusOptions, UsageError, add_steer_option, check_head_option
+from ease_cli.options import (
+    STEERING,
+    BusOptions,
+    ConfigOption,
+    UsageError,
+    add_steer_option,
+    check_head_option,
+    given_fields,
+)
+
+#: Options that set a CommandFilterConfig field; their defaults are the dataclass's own.
+COMMAND_FILTER_OPTIONS = (
+    ConfigOption("--stale-frame-s", "stale_frame_s", float,
+                 "stop commanding motion when no frame arrived for this long (s)", "CommandFilterConfig"),
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from ease_agent.models import DEFAULT_CHECKPOINT
+    from ease_agent.shipped import DEFAULT_CHECKPOINT
 
     parser.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT,
                         help="agent checkpoint from `ease train` (default: the shipped one)")
@@ -24,8 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="when the target is lost, turn where the Kalman filter says it went "
                              "instead of following the policy (docs/control.md)")
     add_steer_option(parser)
-    parser.add_argument("--stale-frame-s", type=float, default=0.3,
-                        help="stop commanding motion when no frame arrived for this long")
+    for option in COMMAND_FILTER_OPTIONS:
+        option.add_to(parser)
     parser.add_argument("--threads", type=int, help="torch CPU threads")
     parser.add_argument("--encoder-backend", choices=("onnxruntime", "torch"), default="onnxruntime",
                         help="run the encoder with ONNX Runtime (default, faster on CPU) or torch")
@@ -41,14 +55,14 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     from ease_agent.runtime.agent import AgentConfig, EaseAgent
     from firmware_bridge.bus.node import Node
 
-    if args.stale_frame_s <= 0:
+    if args.stale_frame_s is not None and args.stale_frame_s <= 0:
         raise UsageError("--stale-frame-s must be positive")
     check_head_option(args)
     controller = ControllerConfig(search_when_lost=args.search, steer=args.steer,
                                   head=HeadConfig() if args.head else None)
     config = AgentConfig(checkpoint=args.checkpoint, rerun=args.rerun, privacy=not args.no_privacy,
                          learn_online=args.learn_online, controller=controller,
-                         command_filter=CommandFilterConfig(stale_frame_s=args.stale_frame_s),
+                         command_filter=CommandFilterConfig(**given_fields(args, COMMAND_FILTER_OPTIONS)),
                          threads=args.threads, encoder_backend=args.encoder_backend)
     stop = threading.Event()
     with Node("agent", robot=bus.robot, profile=bus.session_profile()) as node:

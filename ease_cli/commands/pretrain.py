@@ -9,20 +9,31 @@ import sys
 from dataclasses import asdict
 from pathlib import Path
 
-from ease_cli.options import BusOptions, UsageError, check_scenario
+from ease_cli.options import BusOptions, ConfigOption, UsageError, check_scenario, given_fields
+
+
+def _scenarios(text: str) -> tuple[str, ...]:
+    return tuple(name.strip() for name in text.split(",") if name.strip())
+
+
+#: Options that set a PretrainConfig field; their defaults are the dataclass's own.
+PRETRAIN_OPTIONS = tuple(ConfigOption(flag, field, kind, text, "PretrainConfig")
+                         for flag, field, kind, text in (
+    ("--scenarios", "scenarios", _scenarios, "scenarios to render, taken in turn, comma-separated"),
+    ("--episodes", "episodes", int, "twin episodes to render"),
+    ("--frames", "frames_per_episode", int, "labelled frames kept per episode"),
+    ("--epochs", "epochs", int, "passes over the frames"),
+    ("--batch", "batch", int, "frames per step"),
+    ("--learning-rate", "learning_rate", float, "Adam's step size"),
+    ("--seed", "seed", int, "the episodes' and the weights' seed"),
+))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/person_encoder.pt"),
                         help="state-dict file to write (default runs/person_encoder.pt)")
-    parser.add_argument("--scenarios", default="room,city,urban,office", metavar="A,B",
-                        help="scenarios to render, taken in turn (default all four)")
-    parser.add_argument("--episodes", type=int, default=64, help="twin episodes to render")
-    parser.add_argument("--frames", type=int, default=60, help="labelled frames kept per episode")
-    parser.add_argument("--epochs", type=int, default=3)
-    parser.add_argument("--batch", type=int, default=32)
-    parser.add_argument("--learning-rate", type=float, default=1e-3)
-    parser.add_argument("--seed", type=int, default=0)
+    for option in PRETRAIN_OPTIONS:
+        option.add_to(parser)
     parser.add_argument("--threads", type=int, help="torch CPU threads")
     parser.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -34,20 +45,20 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
 
     from ease_agent.perception.pretraining import PretrainConfig, pretrain, render_frames, save_weights
 
-    scenarios = tuple(name.strip() for name in args.scenarios.split(",") if name.strip())
-    for name in scenarios:
+    try:
+        config = PretrainConfig(**given_fields(args, PRETRAIN_OPTIONS))
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    for name in config.scenarios:
         check_scenario(name)
     if args.out.exists() and not args.force:
         raise UsageError(f"{args.out} exists; add --force to overwrite it or choose another --out")
-    if min(args.episodes, args.frames, args.epochs, args.batch) < 1:
+    if min(config.episodes, config.frames_per_episode, config.epochs, config.batch) < 1:
         raise UsageError("--episodes, --frames, --epochs and --batch must each be at least 1")
-    if args.batch < 2:
+    if config.batch < 2:
         raise UsageError("--batch must be at least 2 (batch norm needs two samples)")
     if args.threads:
         torch.set_num_threads(args.threads)
-    config = PretrainConfig(scenarios=scenarios, episodes=args.episodes, frames_per_episode=args.frames,
-                            epochs=args.epochs, batch=args.batch, learning_rate=args.learning_rate,
-                            seed=args.seed)
     bars: dict[str, tqdm] = {}
 
     def progress(stage: str, done: int, total: int) -> None:

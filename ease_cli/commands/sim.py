@@ -32,7 +32,7 @@ STOP_TIMEOUT_S = 15.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from ease_agent.models import DEFAULT_CHECKPOINT
+    from ease_agent.shipped import DEFAULT_CHECKPOINT
 
     parser.add_argument("--duration", type=float, default=60.0, help="seconds the agent runs (60)")
     add_scenario_options(parser)

@@ -6,10 +6,18 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ease_cli.options import BusOptions, UsageError, check_scenario, parse_actions
+from ease_cli.options import (
+    BusOptions,
+    ConfigOption,
+    UsageError,
+    check_scenario,
+    given_fields,
+    parse_actions,
+)
 
 if TYPE_CHECKING:
     from ease_agent.perception.encoder import EncoderConfig
@@ -33,38 +41,52 @@ def _headings(text: str) -> tuple[float, ...]:
     return headings
 
 
+def _train(flag: str, field: str, kind: Callable[[str], object], text: str) -> ConfigOption:
+    return ConfigOption(flag, field, kind, text, "TrainConfig")
+
+
+def _dqn(flag: str, field: str, kind: Callable[[str], object], text: str) -> ConfigOption:
+    return ConfigOption(flag, field, kind, text, "DqnConfig")
+
+
+#: Options that set a TrainConfig or DqnConfig field; their defaults are the dataclasses' own.
+TRAIN_OPTIONS = (
+    _train("--variant", "variant", str,
+           "reward: ease (intrinsic), hybrid (+ tracking) or supervised (tracking)"),
+    _train("--scenario", "scenario", str, "room, city, urban, office or hard"),
+    _train("--steps", "steps", int, "environment steps in all"),
+    _train("--stage-one", "stage_one_steps", int,
+           "first steps that train only the predictor (random actions)"),
+    _train("--seed", "seed", int, "the run's seed (the DQN's too)"),
+    _train("--device", "device", str, "cpu, or cuda where there is one"),
+    _train("--checkpoint-every", "checkpoint_every", int, "steps between checkpoints"),
+    _train("--update-every", "update_every", int, "environment steps per learner update"),
+    _train("--environments", "environments", int,
+           "twin environments at once, each rendering and encoding in its own process"),
+    _train("--action-repeat", "action_repeat", int,
+           "frames each decision's primitive is held; perception runs on every frame"),
+)
+DQN_OPTIONS = (
+    _dqn("--hidden", "hidden", int, "LSTM-QVal size (the paper's 1024)"),
+    _dqn("--learning-rate", "learning_rate", float, "Adam's step size"),
+    _dqn("--gamma", "gamma", float, "discount"),
+    _dqn("--batch", "batch", int, "replayed sequences per update"),
+    _dqn("--target-sync", "target_sync_every", int, "updates between target-network copies"),
+    _dqn("--n-step", "n_step", int, "rewards summed before bootstrapping (1: the paper's one-step target)"),
+    _dqn("--epsilon-decay", "epsilon_decay_steps", int,
+         "steps over which epsilon falls to its end value, from the start of stage two"),
+    _dqn("--replay", "replay_capacity", int, "replay buffer size"),
+)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--variant", choices=("ease", "hybrid", "supervised"), default="ease",
-                        help="reward: intrinsic, intrinsic + tracking, or tracking alone")
-    parser.add_argument("--scenario", default="room", help="room, city, urban or office")
-    parser.add_argument("--steps", type=int, default=300_000, help="environment steps in all")
-    parser.add_argument("--stage-one", type=int, default=50_000,
-                        help="first steps that train only the predictor (random actions)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--device", default="cpu", help="cpu, or cuda where there is one")
+    for option in TRAIN_OPTIONS + DQN_OPTIONS:
+        option.add_to(parser)
     parser.add_argument("--out", type=Path, help="run folder (default runs/train-VARIANT-SCENARIO)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
-    parser.add_argument("--checkpoint-every", type=int, default=10_000)
-    parser.add_argument("--hidden", type=int, default=1024, help="LSTM-QVal size (the paper's 1024)")
-    parser.add_argument("--learning-rate", type=float, default=1e-5)
-    parser.add_argument("--gamma", type=float, default=0.99, help="discount")
-    parser.add_argument("--batch", type=int, default=32, help="replayed sequences per update")
-    parser.add_argument("--target-sync", type=int, default=1000, help="updates between target-network copies")
-    parser.add_argument("--n-step", type=int, default=1,
-                        help="rewards summed before bootstrapping (1: the paper's one-step target)")
-    parser.add_argument("--epsilon-decay", type=int, default=100_000,
-                        help="steps over which epsilon falls to 0.02, from the start of stage two")
-    parser.add_argument("--update-every", type=int, default=4, help="environment steps per learner update")
-    parser.add_argument("--replay", type=int, default=50_000, help="replay buffer size")
     parser.add_argument("--threads", type=int, help="torch CPU threads (of the learner)")
-    parser.add_argument("--environments", type=int,
-                        help="twin environments at once, each rendering and encoding in its own process "
-                             "(default: TrainConfig's, 2)")
     parser.add_argument("--in-process", action="store_true",
                         help="run the environments in this process, one after the other (slower)")
-    parser.add_argument("--action-repeat", type=int, metavar="K",
-                        help="frames each decision's primitive is held; perception runs on every frame "
-                             "(default: TrainConfig's)")
     parser.add_argument("--encoder-backend", choices=("onnxruntime", "torch"), default="onnxruntime",
                         help="run the frozen encoder with ONNX Runtime (default, faster on CPU) or torch")
     parser.add_argument("--encoder", default="imagenet", metavar="imagenet|random|FILE",
@@ -102,11 +124,6 @@ def _env_options(args: argparse.Namespace) -> dict[str, object]:
     return options
 
 
-def _given(args: argparse.Namespace, *names: str) -> dict[str, object]:
-    """The options the user gave, by TrainConfig field name (the rest keep the config's defaults)."""
-    return {name: getattr(args, name) for name in names if getattr(args, name) is not None}
-
-
 def _encoder(choice: str, backend: str, attend: str | None) -> EncoderConfig:
     """--encoder: Lite0's ImageNet weights (attending its stride-16 stage unless --attend last),
     a seeded random B0, or a B0 state-dict file."""
@@ -134,26 +151,24 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     from ease_agent.training.progress import ProgressBar
     from ease_agent.training.trainer import TrainConfig, Trainer
 
-    check_scenario(args.scenario)
-    if args.device.startswith("cuda") and not torch.cuda.is_available():
-        raise UsageError(f"--device {args.device}: this machine has no CUDA device; use --device cpu")
+    train_fields, dqn_fields = given_fields(args, TRAIN_OPTIONS), given_fields(args, DQN_OPTIONS)
+    if "scenario" in train_fields:
+        check_scenario(train_fields["scenario"])
+    device = train_fields.get("device", "cpu")
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise UsageError(f"--device {device}: this machine has no CUDA device; use --device cpu")
     if args.threads:
         torch.set_num_threads(args.threads)
     encoder = _encoder(args.encoder, args.encoder_backend, args.attend)
     try:
+        if "seed" in train_fields:
+            dqn_fields["seed"] = train_fields["seed"]
         config = TrainConfig(
-            variant=args.variant, scenario=args.scenario, steps=args.steps, stage_one_steps=args.stage_one,
-            update_every=args.update_every, checkpoint_every=args.checkpoint_every, seed=args.seed,
-            device=args.device, env_options=_env_options(args),
-            perception=PerceptionConfig.for_encoder(encoder),
-            environment_processes=not args.in_process, **_given(args, "environments", "action_repeat"),
-            dqn=DqnConfig(hidden=args.hidden, learning_rate=args.learning_rate, gamma=args.gamma,
-                          batch=args.batch, target_sync_every=args.target_sync, n_step=args.n_step,
-                          epsilon_decay_steps=args.epsilon_decay, replay_capacity=args.replay,
-                          seed=args.seed))
+            **train_fields, env_options=_env_options(args), perception=PerceptionConfig.for_encoder(encoder),
+            environment_processes=not args.in_process, dqn=DqnConfig(**dqn_fields))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    out = args.out or Path("runs") / f"train-{args.variant}-{args.scenario}"
+    out = args.out or Path("runs") / f"train-{config.variant}-{config.scenario}"
     if not args.resume and (out / "resume.pt").exists():
         raise UsageError(f"{out} already holds a run; add --resume to continue it or choose another --out")
     try:

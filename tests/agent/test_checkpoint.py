@@ -65,7 +65,7 @@ def test_clear_errors(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("variant", ["ease", "hybrid", "supervised"])
 def test_the_shipped_checkpoints_load(variant: str) -> None:
-    from ease_agent.models import DEFAULT_CHECKPOINT, shipped
+    from ease_agent.shipped import DEFAULT_CHECKPOINT, shipped
 
     path = shipped(variant)
     loaded = checkpoint.load(path)

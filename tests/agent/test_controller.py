@@ -16,7 +16,7 @@ from ease_agent import checkpoint
 from ease_agent.control.controller import ControllerConfig, EaseController
 from ease_agent.evaluation.baselines import StopPolicy
 from ease_agent.evaluation.episodes import ControllerPolicy, run_episodes
-from ease_agent.models import shipped
+from ease_agent.shipped import shipped
 from sim_twin import scenarios
 from sim_twin.task.primitives import INDEX
 

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from ease_agent.evaluation.boundaries import RELAXED, STRICT, match, mean_over
+from ease_agent.evaluation.boundary_scores import RELAXED, STRICT, match, mean_over
 from ease_agent.evaluation.intervals import t_interval, wilson_interval
 from sim_twin.task.tracking import (
     EpisodeScore,

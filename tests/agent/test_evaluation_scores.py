@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import pytest
 
-from ease_agent.evaluation.boundaries import RELAXED, match, mean_over
+from ease_agent.evaluation.boundary_scores import RELAXED, match, mean_over
 from ease_agent.evaluation.results import DETECTORS, fixed_interval_boundaries
 from ease_agent.evaluation.segmentation import score, segments
-from ease_agent.evaluation.summaries import summary_score
+from ease_agent.evaluation.summary_scores import summary_score
 from ease_agent.perception.boundaries import DetectorConfig, detect
 
 

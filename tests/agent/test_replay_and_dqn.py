@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from ease_agent.control.dqn import DqnConfig, DqnLearner, epsilon, n_step_targets
-from ease_agent.control.replay import NO_ACTION, SequenceReplay
+from ease_agent.control.replay_buffer import NO_ACTION, SequenceReplay
 
 # Learns, trains or compares learned behaviour: the suite runs it again under other CPU kernels.
 pytestmark = pytest.mark.learning

@@ -62,3 +62,28 @@ def test_train_explains_bad_requests(tmp_path: Path) -> None:
     b0 = train("--encoder", "random", "--attend", "stride16", "--out", str(tmp_path / "s"))
     assert b0.returncode == 2 and "--attend stride16" in b0.stderr and "efficientnet_b0 attends its last" \
         in b0.stderr and "Traceback" not in b0.stderr
+
+
+def test_train_options_are_the_configs_fields_with_the_configs_defaults() -> None:
+    """Each option names a field of TrainConfig or DqnConfig, stays unset unless given (so the
+    dataclass's default holds, written once), and sets exactly its field when given."""
+    import argparse
+    from dataclasses import fields
+
+    from ease_agent.control.dqn import DqnConfig
+    from ease_agent.training.trainer import TrainConfig
+    from ease_cli.commands import train as command
+    from ease_cli.options import given_fields
+
+    for options, config in ((command.TRAIN_OPTIONS, TrainConfig), (command.DQN_OPTIONS, DqnConfig)):
+        assert {o.field for o in options} <= {f.name for f in fields(config)}
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    unset = parser.parse_args([])
+    assert given_fields(unset, command.TRAIN_OPTIONS) == {} == given_fields(unset, command.DQN_OPTIONS)
+    args = parser.parse_args(["--steps", "99", "--hidden", "8", "--target-sync", "5",
+                              "--learning-rate", "0.5"])
+    assert given_fields(args, command.TRAIN_OPTIONS) == {"steps": 99}
+    assert given_fields(args, command.DQN_OPTIONS) == {"hidden": 8, "target_sync_every": 5,
+                                                        "learning_rate": 0.5}
+    assert "default: TrainConfig.steps" in parser.format_help().replace("\n", " ").replace("  ", " ")

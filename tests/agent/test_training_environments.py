@@ -15,7 +15,7 @@ import torch
 from ease_agent import checkpoint
 from ease_agent.control.controller import EaseController
 from ease_agent.control.dqn import DqnConfig
-from ease_agent.control.replay import NO_ACTION
+from ease_agent.control.replay_buffer import NO_ACTION
 from ease_agent.perception.encoder import LITE0, STRIDE_16, EncoderConfig, FeatureEncoder
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
 from ease_agent.training.feature_env import FeatureEnvSpec, feature_envs, make_feature_env

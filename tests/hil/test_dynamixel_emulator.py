@@ -17,7 +17,7 @@ from emulators.virtual_dynamixel import (
 )
 from firmware_bridge.links.serial import SerialConfig, SerialLink
 from firmware_bridge.protocols import dynamixel as d
-from firmware_bridge.protocols.dynamixel.control_table import Model
+from firmware_bridge.protocols.dynamixel.control_table import ServoModel
 
 ANSWERING = [s.id for s in LOCOBOT_WX250S_SERVOS if s.secondary_id == 255]
 
@@ -35,7 +35,7 @@ def _u32(value: int) -> bytes:
 
 
 def test_sync_read_of_eleven_servos_returns_their_positions() -> None:
-    specs = tuple(ServoSpec(i, Model.XM430_W350) for i in range(1, 12))
+    specs = tuple(ServoSpec(i, ServoModel.XM430_W350) for i in range(1, 12))
     with VirtualDynamixelBus(specs) as virtual:
         for i, servo in enumerate(virtual.servos):
             servo.body = KinematicJoint(1000 + 100 * i)  # where each joint happens to stand

@@ -13,7 +13,7 @@ from drivers.locobot.config import (
     load_drive_config,
     parse_drive_config,
 )
-from robot_core.description import LOCOBOT_WX200, LOCOBOT_WX250S, MODELS
+from robot_core.description import ARMS, LOCOBOT_WX200, LOCOBOT_WX250S
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -25,7 +25,7 @@ def test_shipped_configs_load(name: str) -> None:
     if name == "emulated_canopen.toml":
         assert isinstance(config.base, CanopenBaseConfig) and config.emulator.enabled
     else:
-        assert isinstance(config.base, KobukiBaseConfig) and config.arm.model in MODELS
+        assert isinstance(config.base, KobukiBaseConfig) and config.arm.model in ARMS
 
 
 def test_limits_come_from_their_table() -> None:

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from firmware_bridge.protocols import dynamixel as d
 from firmware_bridge.protocols.dynamixel.control_table import (
     TABLES,
-    Model,
+    ServoModel,
     rad_s_to_velocity_units,
     velocity_units_to_rad_s,
 )
@@ -118,7 +118,7 @@ def test_every_instruction_builds_a_parsable_packet() -> None:
 
 
 def test_control_tables_and_units() -> None:
-    xm, xl = TABLES[Model.XM430_W350], TABLES[Model.XL430_W250]
+    xm, xl = TABLES[ServoModel.XM430_W350], TABLES[ServoModel.XL430_W250]
     assert xm["present_position"].address == 132 and xm["present_current"].address == 126
     assert xl["present_load"].address == 126
     with pytest.raises(KeyError, match="present_current"):

@@ -16,7 +16,7 @@ PACKAGES = ("firmware_bridge", "robot_core", "drivers", "emulators", "sim_twin",
 #: Lowest first. A module belongs to the layer of its longest matching prefix.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("firmware_bridge.version", "firmware_bridge.stop_signals", "firmware_bridge.parent_watch",
-     "firmware_bridge.links", "firmware_bridge.protocols"),
+     "firmware_bridge.config_file", "firmware_bridge.links", "firmware_bridge.protocols"),
     ("firmware_bridge.bus", "firmware_bridge.record", "firmware_bridge"),
     ("robot_core",),
     ("drivers", "emulators"),

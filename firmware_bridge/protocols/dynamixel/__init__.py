@@ -5,7 +5,7 @@ from firmware_bridge.protocols.dynamixel.control_table import (
     TABLES,
     ControlTable,
     Item,
-    Model,
+    ServoModel,
     radians_to_ticks,
     ticks_to_radians,
 )
@@ -54,7 +54,7 @@ from firmware_bridge.protocols.dynamixel.packets import (
 __all__ = [
     "BROADCAST_ID", "TABLES", "AccessError", "BusStats", "ControlTable", "CrcError",
     "DataLengthError", "DataLimitError", "DataRangeError", "DynamixelBus", "DynamixelError",
-    "HardwareError", "Instruction", "InstructionError", "Item", "Model", "NoStatusPacketError",
+    "HardwareError", "Instruction", "InstructionError", "Item", "ServoModel", "NoStatusPacketError",
     "Packet", "PacketError", "PacketParser", "PingResult", "ResultFailError", "StatusError",
     "StatusErrorCode", "StatusPacket", "action_packet", "bulk_read_packet", "bulk_write_packet",
     "clear_packet", "crc16", "factory_reset_packet", "fast_bulk_read_packet",

@@ -58,14 +58,14 @@ class Item:
 X_SERIES_BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
 
 
-class Model(enum.IntEnum):
+class ServoModel(enum.IntEnum):
     XM430_W350 = 1020
     XL430_W250 = 1060
     XL430_2_W250 = 1090  # the 2XL430-W250: two axes, two ids, one housing
 
 
-def _common(model: Model) -> list[Item]:
-    xm = model is Model.XM430_W350
+def _common(model: ServoModel) -> list[Item]:
+    xm = model is ServoModel.XM430_W350
     R, RW = Access.R, Access.RW
     items = [
         Item("model_number", 0, 2, R, int(model)),
@@ -127,7 +127,7 @@ def _common(model: Model) -> list[Item]:
 
 
 class ControlTable:
-    def __init__(self, model: Model) -> None:
+    def __init__(self, model: ServoModel) -> None:
         self.model = model
         self.items = _common(model)
         self._by_name = {item.name: item for item in self.items}
@@ -154,10 +154,10 @@ class ControlTable:
 
     @property
     def operating_modes(self) -> set[int]:
-        return {1, 3, 4, 16} if self.model is not Model.XM430_W350 else {0, 1, 3, 4, 5, 16}
+        return {1, 3, 4, 16} if self.model is not ServoModel.XM430_W350 else {0, 1, 3, 4, 5, 16}
 
 
-TABLES = {model: ControlTable(model) for model in Model}
+TABLES = {model: ControlTable(model) for model in ServoModel}
 
 
 # Unit conversions -----------------------------------------------------------------------

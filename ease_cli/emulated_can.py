@@ -10,7 +10,9 @@ runner's (`drivers.locobot.run`).
 
 from __future__ import annotations
 
+import contextlib
 import sys
+from collections.abc import Iterator
 
 from drivers.locobot import run
 from drivers.locobot.config import CanopenBaseConfig, DriveConfig
@@ -23,6 +25,18 @@ def needs_emulated_drives(config: DriveConfig) -> bool:
             and base.interface == "virtual")
 
 
+@contextlib.contextmanager
+def emulated_drives(config: DriveConfig) -> Iterator[None]:
+    """The config's emulated CiA 402 drives in this process while the block runs (nothing for a
+    config that needs none)."""
+    base = config.base
+    if not (isinstance(base, CanopenBaseConfig) and needs_emulated_drives(config)):
+        yield
+        return
+    with VirtualDriveBus(base.channel, (base.left_node, base.right_node)):
+        yield
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parsed = run.parse_arguments(argv)
@@ -31,11 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     except run.UnusableConfig as exc:
         print(f"{parsed.driver}: {exc}", file=sys.stderr)
         return run.EXIT_CONFIG
-    base = config.base
-    if not (parsed.driver == "base" and isinstance(base, CanopenBaseConfig)
-            and needs_emulated_drives(config)):
+    if parsed.driver != "base":
         return run.main(argv)
-    with VirtualDriveBus(base.channel, (base.left_node, base.right_node)):
+    with emulated_drives(config):
         return run.main(argv)
 
 

@@ -152,6 +152,7 @@ def camera(config: CameraConfig, frames: int = 10) -> list[Finding]:
 
 def canopen(config: CanopenBaseConfig, timeout_s: float = 2.0) -> list[Finding]:
     from firmware_bridge.links.can import CanConfig, CanLinkError, open_network
+    from firmware_bridge.protocols import cia402
 
     try:
         network = open_network(CanConfig(config.interface, config.channel))
@@ -162,16 +163,27 @@ def canopen(config: CanopenBaseConfig, timeout_s: float = 2.0) -> list[Finding]:
     findings = [passed("can interface", f"{config.interface} {config.channel} open")]
     try:
         for name, node_id in (("left", config.left_node), ("right", config.right_node)):
-            node = network.add_node(node_id)
+            # Asked over SDO, not by waiting for a heartbeat: a drive produces none until its host
+            # sets the heartbeat time (the driver does, at start).
+            node = network.add_node(node_id, cia402.wheel_drive_dictionary())
+            node.sdo.RESPONSE_TIMEOUT = timeout_s
+            check = f"can node {node_id} ({name} wheel)"
             try:
-                node.nmt.wait_for_heartbeat(timeout=timeout_s)
-                findings.append(passed(f"can node {node_id} ({name} wheel)",
-                                       f"heartbeat, state {node.nmt.state}"))
-            except Exception as exc:  # canopen raises its own NmtError, or a timeout
-                findings.append(failed(f"can node {node_id} ({name} wheel)",
-                                       f"no heartbeat within {timeout_s:g} s ({type(exc).__name__})",
-                                       "power the drive, check its node id and the bus termination (120 ohm "
-                                       "at each end)"))
+                device_type = int(node.sdo[cia402.DEVICE_TYPE].raw)
+                state = cia402.state_of(int(node.sdo[cia402.STATUSWORD].raw))
+            except Exception as exc:  # canopen's SdoCommunicationError, or an abort
+                findings.append(failed(check,
+                                       f"no SDO answer within {timeout_s:g} s ({type(exc).__name__})",
+                                       "power the drive, check its node id and the bus termination "
+                                       "(120 ohm at each end)"))
+                continue
+            profile = device_type & 0xFFFF
+            if profile != 402:
+                findings.append(failed(check, f"device profile {profile}, not CiA 402 "
+                                              f"(device type 0x{device_type:08x})",
+                                       "check the node id: this is not a drive"))
+            else:
+                findings.append(passed(check, f"CiA 402 drive, state {state}"))
     finally:
         network.disconnect()
     return findings

@@ -18,6 +18,7 @@ from drivers.doctor.findings import as_json, as_text, ok
 from drivers.locobot.config import ConfigError, load_drive_config
 from ease_cli import children
 from ease_cli.commands import drive
+from ease_cli.emulated_can import emulated_drives
 from ease_cli.options import BusOptions, UsageError
 
 
@@ -34,12 +35,14 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
         raise UsageError(str(exc)) from None
     if not args.json:
         print(f"ease doctor: checking {args.config}", flush=True)
-    # An [emulator]-enabled config is checked against the emulated robot, as `ease drive` runs it.
+    # An [emulator]-enabled config is checked against the emulated robot, as `ease drive` runs it:
+    # the serial devices in their own process, CiA 402 drives on virtual CAN in this one.
     emulator = drive.spawn_emulator(config, bus) if config.emulator.enabled else None
     try:
         if emulator is not None:
             emulator.wait_ready(drive.READY_TIMEOUT_S, "the emulated robot")
-        findings = run_checks(config, bus, None if args.json else lambda f: print(f.line(), flush=True))
+        with emulated_drives(config):
+            findings = run_checks(config, bus, None if args.json else lambda f: print(f.line(), flush=True))
     finally:
         if emulator is not None:
             children.stop([emulator], drive.STOP_TIMEOUT_S, "ease doctor")

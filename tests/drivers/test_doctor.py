@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
-from drive_configs import arm_config, emulated_config, kobuki_config
+from drive_configs import arm_config, canopen_config, emulated_config, kobuki_config
 
 from emulators.virtual_dynamixel import LOCOBOT_WX250S_SERVOS, VirtualDynamixelBus
 from emulators.virtual_kobuki import VirtualKobuki, VirtualKobukiConfig
@@ -118,3 +118,19 @@ def test_a_dead_router_is_reported_with_how_to_start_it(tmp_path: Path) -> None:
     assert f"no router answers at tls/127.0.0.1:{router_port}" in found["bus"]["detail"]
     assert "ease router" in found["bus"]["fix"]
     assert found["kobuki"]["verdict"] == "pass"  # the devices are still checked
+
+
+def test_the_emulated_canopen_base_passes_and_silent_drives_fail(tmp_path: Path, bus_port: int) -> None:
+    """With [emulator] the CiA 402 drives run in the doctor's own process (virtual CAN is per
+    process) and answer over SDO; without it nothing is on the channel, and each node says so."""
+    config = canopen_config(tmp_path)
+    returncode, found = doctor(config)
+    assert returncode == 0, found
+    assert "CiA 402 drive" in found["can node 1 (left wheel)"]["detail"]
+    assert found["can node 2 (right wheel)"]["verdict"] == "pass"
+    config.write_text(config.read_text().replace("enabled = true", "enabled = false"))
+    returncode, found = doctor(config)
+    assert returncode == 1 and found["can interface"]["verdict"] == "pass"
+    for node in ("can node 1 (left wheel)", "can node 2 (right wheel)"):
+        assert found[node]["verdict"] == "fail" and "no SDO answer" in found[node]["detail"]
+        assert "node id" in found[node]["fix"]

@@ -64,7 +64,8 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(asctime)s emulator %(levelname)s: %(message)s")
     try:
         bus = bus_options(args, {}, None)
-        profile = bus.session_profile()
+        # A router that is not there, or refused certificates, is said in one line, exit 2.
+        node = Node(NODE_NAME, robot=bus.robot, profile=bus.session_profile())
     except (BusOptionsError, ProfileError) as exc:
         print(f"emulator: {exc}", file=sys.stderr)
         return EXIT_ARGUMENTS
@@ -72,11 +73,6 @@ def main(argv: list[str] | None = None) -> int:
     call_on_stop_signals(stop.set)
     if supervisor is not None:
         watch_supervisor(supervisor, stop.set)
-    try:
-        node = Node(NODE_NAME, robot=bus.robot, profile=profile)
-    except ProfileError as exc:  # a router that is not there, refused certificates: say so, exit 2
-        print(f"emulator: {exc}", file=sys.stderr)
-        return EXIT_ARGUMENTS
     with node:
         robot = EmulatedRobot(config_of(args))
         try:

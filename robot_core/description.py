@@ -59,8 +59,16 @@ class ArmDescription:
         return tuple(j.name for j in self.joints)
 
     @property
+    def servos(self) -> dict[int, tuple[str, ServoModel]]:
+        """Every servo on the bus by id, shadows included, with its name ("shoulder", "shoulder
+        shadow") and model: what the arm driver and `ease doctor` expect to answer."""
+        servos = {j.servo_id: (j.name, j.model) for j in self.joints}
+        servos.update({s: (f"{j.name} shadow", j.model) for j in self.joints for s in j.shadow_ids})
+        return dict(sorted(servos.items()))
+
+    @property
     def all_servo_ids(self) -> list[int]:
-        return sorted([j.servo_id for j in self.joints] + [s for j in self.joints for s in j.shadow_ids])
+        return list(self.servos)
 
 
 _ALMOST_PI = math.radians(179.0)

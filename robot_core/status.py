@@ -16,23 +16,16 @@ STATUS_PERIOD_S = 1.0  # the registry's nominal rate for every status topic
 Status = TypeVar("Status", BaseStatus, DriverStatus)
 
 
-def _limit(message_type: type, field_name: str, keyword: str) -> int | None:
-    field = next(f for f in dataclasses.fields(message_type) if f.name == field_name)
-    return field.metadata.get("schema", {}).get(keyword)
-
-
 def fit_to_schema(message: Status) -> Status:
-    """The message with its fault list, and any text field, cut to the schema's maxima: a driver
-    with 70 faults still reports the first 64 rather than have its status refused."""
+    """The message with its lists (the faults) and text fields cut to the schema's maxima: a
+    driver with 70 faults still reports the first 64 rather than have its status refused."""
     changes: dict[str, Any] = {}
-    most_faults = _limit(type(message), "faults", "maxItems")
-    if most_faults is not None and len(message.faults) > most_faults:
-        changes["faults"] = tuple(message.faults[:most_faults])
     for field in dataclasses.fields(message):
-        longest = field.metadata.get("schema", {}).get("maxLength")
-        value = getattr(message, field.name)
-        if longest is not None and isinstance(value, str) and len(value) > longest:
-            changes[field.name] = value[:longest]
+        schema, value = field.metadata.get("schema", {}), getattr(message, field.name)
+        most = schema.get("maxLength") if isinstance(value, str) else (
+            schema.get("maxItems") if isinstance(value, tuple) else None)
+        if most is not None and len(value) > most:
+            changes[field.name] = value[:most]
     return dataclasses.replace(message, **changes) if changes else message
 
 
@@ -41,14 +34,11 @@ class StatusPublisher:
         self._out = node.publisher(topic)
         self.period_s = period_s
         self._next = 0.0
-        self.published = 0
 
-    def publish(self, now: float, build: Callable[[], Status], force: bool = False) -> bool:
-        """Publish `build()` if a period has passed since the last one (or `force`); True if it did.
-        `build` is called only then: assembling counters every loop would be waste."""
+    def publish(self, now: float, build: Callable[[], Status], force: bool = False) -> None:
+        """Publish `build()` if a period has passed since the last one (or `force`). `build` is
+        called only then: assembling counters every loop would be waste."""
         if now < self._next and not force:
-            return False
+            return
         self._next = now + self.period_s
         self._out.publish(fit_to_schema(build()))
-        self.published += 1
-        return True

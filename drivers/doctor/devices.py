@@ -43,14 +43,7 @@ def kobuki(config: KobukiBaseConfig) -> list[Finding]:
 
 
 def _ping_all(link: SerialLink, ids: list[int], latency_timer_ms: float) -> dict[int, d.PingResult]:
-    bus = d.DynamixelBus(link, retries=0, latency_timer_ms=latency_timer_ms)
-    answered = {}
-    for servo_id in ids:
-        try:
-            answered[servo_id] = bus.ping(servo_id)
-        except d.DynamixelError:
-            pass
-    return answered
+    return d.DynamixelBus(link, retries=0, latency_timer_ms=latency_timer_ms).ping_each(ids)
 
 
 def _other_rate(config: ArmConfig, ids: list[int]) -> int | None:
@@ -80,8 +73,8 @@ def dynamixel(config: ArmConfig) -> list[Finding]:
     if link is None:
         return [port, Finding("dynamixel servos", Verdict.SKIP, "their port did not open")]
     arm = ARMS[config.model]
-    expected = {j.servo_id: j.model for j in arm.joints}
-    expected.update({shadow: j.model for j in arm.joints for shadow in j.shadow_ids})
+    servos = arm.servos
+    expected = {servo_id: model for servo_id, (_, model) in servos.items()}
     scan = sorted(set(range(0, 21)) | set(expected))  # the ids a LoCoBot's bus could carry, and more
     with link:
         answered = _ping_all(link, scan, config.latency_timer_ms)
@@ -99,8 +92,7 @@ def dynamixel(config: ArmConfig) -> list[Finding]:
                        for i, r in sorted(answered.items()))
     problems, fixes = [], []
     if missing:
-        names = {j.servo_id: j.name for j in arm.joints}
-        problems.append("missing id(s) " + ", ".join(f"{i} ({names.get(i, 'shadow')})" for i in missing))
+        problems.append("missing id(s) " + ", ".join(f"{i} ({servos[i][0]})" for i in missing))
         fixes.append("check the daisy-chain cable to the missing servo(s) and their ids (DYNAMIXEL Wizard)")
     if extra:
         problems.append(f"id(s) {', '.join(map(str, extra))} not in {arm.name}'s description")

@@ -118,16 +118,11 @@ class ArmDriver:
     # -- start-up -------------------------------------------------------------------------
 
     def start_up(self) -> None:
-        missing = []
-        for servo_id in self.arm.all_servo_ids:
-            try:
-                self.bus.ping(servo_id)
-            except d.DynamixelError:
-                missing.append(servo_id)
+        servos = self.arm.servos
+        answered = self.bus.ping_each(list(servos))
+        missing = [servo_id for servo_id in servos if servo_id not in answered]
         if missing:
-            names = {j.servo_id: j.name for j in self.arm.joints}
-            names.update({s: f"{j.name} shadow" for j in self.arm.joints for s in j.shadow_ids})
-            listed = ", ".join(f"{i} ({names[i]})" for i in missing)
+            listed = ", ".join(f"{i} ({servos[i][0]})" for i in missing)
             raise DeviceRefused(f"servos missing on {self.config.port}: {listed}; check power, "
                                 f"cabling and ids ({self.arm.name} needs {self.arm.all_servo_ids})")
         self.bus.write_no_reply(d.write_packet(d.BROADCAST_ID, _address("torque_enable"), b"\x00"))

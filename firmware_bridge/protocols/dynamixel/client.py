@@ -17,6 +17,7 @@ from firmware_bridge.links.serial import SerialLink
 from firmware_bridge.protocols.dynamixel import packets as p
 from firmware_bridge.protocols.dynamixel.errors import (
     STATUS_ERRORS,
+    DynamixelError,
     HardwareError,
     NoStatusPacketError,
 )
@@ -132,6 +133,16 @@ class DynamixelBus:
     def ping(self, servo_id: int) -> PingResult:
         status = self.transact(p.ping_packet(servo_id), [servo_id], 3, "ping")[servo_id]
         return PingResult(servo_id, status.params[0] | status.params[1] << 8, status.params[2])
+
+    def ping_each(self, servo_ids: list[int]) -> dict[int, PingResult]:
+        """Ping each id in turn; the ones that answered (a scan, or a check that all are there)."""
+        answered = {}
+        for servo_id in servo_ids:
+            try:
+                answered[servo_id] = self.ping(servo_id)
+            except DynamixelError:
+                pass
+        return answered
 
     def read(self, servo_id: int, address: int, length: int) -> bytes:
         status = self.transact(p.read_packet(servo_id, address, length), [servo_id], length,

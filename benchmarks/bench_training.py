@@ -1,13 +1,14 @@
 """Training throughput in the twin: camera frames per second with learning, for the trainer as
-`ease train` runs it (two environments, each rendering and encoding in a spawned process of its
-own, overlapping the learner) against the same trainer in lock-step (one environment in the
-learner's process: the trainer's shape before), measured in the same run; against the two
-environments stepping together rather than in turn (`TrainConfig.environment_groups` 1, the
-trainer before that); against the issue's
-30 steps/s; and against the bare environment (physics + render a frame, random actions, no
-perception or learning). Beside them: the decision period (action repeat 4, with an update every
-4 or every 16 frames) and the paper's 1024-unit LSTM-QVal, to show what each costs. The encoder
-is Lite0 (ImageNet) in ONNX Runtime with the predictor on its stride-16 stage, `ease train`'s
+`ease train` runs it (a decision every 4th frame and an update every 4 decisions; two
+environments, each rendering and encoding in a spawned process of its own, overlapping the
+learner) against the issue's 30 frames/s; against the trainer deciding every frame with an
+update every 4 frames (its default before, "today's trainer" of the agent issue); against the
+same trainer in lock-step (one environment in the learner's process: its shape before that); against the two
+environments stepping together rather than in turn (`TrainConfig.environment_groups` 1); and
+against the bare environment (physics + render a frame, random actions, no perception or
+learning), all measured in the same run. Beside them: deciding every 4th frame but updating
+every 4th frame, and the paper's 1024-unit LSTM-QVal, to show what each costs. The encoder is
+Lite0 (ImageNet) in ONNX Runtime with the predictor on its stride-16 stage, `ease train`'s
 default.
 
     .venv/bin/python benchmarks/bench_training.py [--quick] [--steps 400]
@@ -41,6 +42,8 @@ LITE0 = EncoderConfig(weights="imagenet", architecture="efficientnet_lite0", bac
 #: The DQN the rates are taken with (LSTM-QVal 256; the paper's 1024 is measured beside it).
 DQN = DqnConfig(hidden=256, batch=32, learning_rate=1e-4, gamma=0.99, target_sync_every=500,
                 replay_capacity=5_000, epsilon_decay_steps=1_000)
+#: The trainer's decision period before (a decision and an update every 4 frames), the baseline.
+EVERY_FRAME = {"action_repeat": 1, "update_every": 4}
 
 
 def environment_rate(steps: int) -> float:
@@ -78,8 +81,7 @@ def training_rates(stage_one: int, learning: int, **changes: Any) -> Rates:
             marks["stage_two"] = (time.perf_counter(), progress.decisions)
 
     config = TrainConfig(variant="ease", steps=stage_one + learning, stage_one_steps=stage_one,
-                         update_every=4, checkpoint_every=10**9, dqn=DQN,
-                         perception=PerceptionConfig.for_encoder(LITE0))
+                         checkpoint_every=10**9, dqn=DQN, perception=PerceptionConfig.for_encoder(LITE0))
     config = replace(config, **changes)
     with tempfile.TemporaryDirectory() as folder:
         trainer = Trainer(config, Path(folder))
@@ -103,13 +105,19 @@ def main() -> None:
     learning = 60 if args.quick else args.steps
     stage_one = 30 if args.quick else 100
     bare = environment_rate(learning)
-    lock_step = training_rates(stage_one, learning, environments=1, environment_processes=False)
     shipped = training_rates(stage_one, learning)
+    every_frame = training_rates(stage_one, learning, **EVERY_FRAME)
+    lock_step = training_rates(stage_one, learning, environments=1, environment_processes=False)
     record = {
         "training": figure(shipped.learning, TARGET_STEPS_PER_S,
                            "frames/s with learning, 2 environment processes (baseline: the 30/s target)",
                            1.0, higher_is_better=True, updates=shipped.updates, stage_one=shipped.stage_one,
                            decisions_per_s=shipped.decisions),
+        "training_vs_every_frame": figure(
+            shipped.learning, every_frame.learning, "frames/s with learning, a decision every 4th frame "
+            "and an update every 16th (baseline: a decision every frame, an update every 4th: the "
+            "default before)", 1.0, higher_is_better=True, decisions_per_s=shipped.decisions,
+            every_frame_decisions_per_s=every_frame.decisions, every_frame_stage_one=every_frame.stage_one),
         "training_vs_lock_step": figure(
             shipped.learning, lock_step.learning,
             "frames/s with learning, 2 environment processes (baseline: 1 in the learner's process)",
@@ -122,35 +130,26 @@ def main() -> None:
             "frames/s with learning, the 2 environments stepping in turn (baseline: both stepping together "
             "and waiting while the learner perceives both, the trainer before)", 1.0, higher_is_better=True,
             stage_one=shipped.stage_one, together_stage_one=together.stage_one)
-        repeat = training_rates(stage_one, learning, action_repeat=4)
-        # DQN's Atari setting: a decision every 4 frames, an update every 4 decisions.
-        atari = training_rates(stage_one, learning, action_repeat=4, update_every=16)
-        atari_together = training_rates(stage_one, learning, action_repeat=4, update_every=16,
-                                        environment_groups=1)
+        frequent = training_rates(stage_one, learning, update_every=4)
         paper = training_rates(stage_one, learning, dqn=replace(DQN, hidden=1024))
-        record |= variants(shipped, repeat, atari, paper)
-        record["training_atari_vs_stepped_together"] = figure(
-            atari.learning, atari_together.learning, "frames/s with learning in DQN's Atari setting, "
-            "stepping in turn (baseline: stepping together)", None, higher_is_better=True,
-            stage_one=atari.stage_one, together_stage_one=atari_together.stage_one)
+        record |= variants(shipped, frequent, paper)
     record["training_vs_environment"] = figure(
         shipped.learning, bare, "frames/s with learning (baseline: the bare environment in one process)",
         None, higher_is_better=True)
-    record["settings"] = {"dqn": asdict(DQN), "update_every_frames": 4, "encoder": asdict(LITE0),
+    defaults = TrainConfig()
+    record["settings"] = {"dqn": asdict(DQN), "action_repeat": defaults.action_repeat,
+                          "update_every_frames": defaults.update_every, "encoder": asdict(LITE0),
                           "learner_torch_threads": 1}
     finish("training", record, quick=args.quick, torch=torch.__version__)
 
 
-def variants(shipped: Rates, repeat: Rates, atari: Rates, paper: Rates) -> dict[str, Any]:
-    """What the decision period and the paper's LSTM size cost, against `ease train`'s default."""
+def variants(shipped: Rates, frequent: Rates, paper: Rates) -> dict[str, Any]:
+    """What more frequent updates and the paper's LSTM size cost, against `ease train`'s default."""
     return {
-        "training_action_repeat_4": figure(
-            repeat.learning, shipped.learning, "frames/s with learning, deciding every 4th frame "
-            "(baseline: every frame)", None, higher_is_better=True, decisions_per_s=repeat.decisions),
-        "training_action_repeat_4_update_every_16": figure(
-            atari.learning, shipped.learning, "frames/s with learning, deciding every 4th frame and "
-            "updating every 16th (DQN's Atari setting; baseline: every frame, every 4th)", None,
-            higher_is_better=True, decisions_per_s=atari.decisions, stage_one=atari.stage_one),
+        "training_update_every_4": figure(
+            frequent.learning, shipped.learning, "frames/s with learning, deciding every 4th frame and "
+            "updating every 4th (baseline: an update every 16th, the default)", None,
+            higher_is_better=True, decisions_per_s=frequent.decisions, updates=frequent.updates),
         "training_paper_sized_q_network": figure(
             paper.learning, shipped.learning, "frames/s with learning, LSTM-QVal 1024 (baseline: 256)", None,
             higher_is_better=True),

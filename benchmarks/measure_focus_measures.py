@@ -15,7 +15,10 @@ the `APPEARANCES` variants weigh the error map's cells by the track's colours be
 taken (`ControllerConfig.appearance`), the `FLOORS` ones refuse a focus on a cell of less than the
 view's colours as a measurement (`AppearanceConfig.measurement_floor`); the `GATES` variants take
 the focus among the cells within the kept track's gate (`ControllerConfig.focus_in_gate`); the
-`TURNS` variants move the track by the base's own turn (`ControllerConfig.turn_compensation`).
+`TURNS` variants move the track by the base's own turn (`ControllerConfig.turn_compensation`);
+the `ROWS` one gives the track's row a slower motion than its column
+(`TargetFilterConfig.row_acceleration_std_px`); the `LEARNING` one lets the predictor learn at
+test time, as the paper's agent does.
 
 60-s sessions on tuning seeds 1000-1009 (outside the headline table's 0-19); the twin's truth
 scores, nothing reads it while the sessions run. `--headline` runs the chosen variants on the
@@ -26,12 +29,14 @@ variant, read from `docs/results/episodes/`) beside it.
     .venv/bin/python benchmarks/measure_focus_measures.py --scenario office [--quick]
     .venv/bin/python benchmarks/measure_focus_measures.py --scenario office --variants confirm,takeover
     .venv/bin/python benchmarks/measure_focus_measures.py --headline --variants raw --workers 2
+    .venv/bin/python benchmarks/measure_focus_measures.py --headline --variants row_slow --scenarios hard
 
 Writes benchmarks/results/focus_measures-SCENARIO.json, or -headline.json with --headline
+(-headline-hard.json with --scenarios hard)
 (focus_tracks-... for the `TRACKS` variants alone, focus_restart-... for the `RESTARTS` ones,
 focus_head-... for the `HEADS` ones, focus_appearance-... for the `APPEARANCES` ones,
 focus_floor-... for the `FLOORS` ones, focus_gate-... for the `GATES` ones, focus_turn-... for
-the `TURNS` ones).
+the `TURNS` ones, focus_rows-... for the `ROWS` one, focus_learning-... for the `LEARNING` one).
 """
 
 from __future__ import annotations
@@ -122,11 +127,19 @@ TURNS: dict[str, dict[str, object]] = {
     "turn": {"turn_compensation": True},
     "turn_inertial": {"turn_compensation": True,
                       "target_filter": TargetFilterConfig(acceleration_std_px=150.0)}}
+#: The Kalman track's row slower to change its motion than its column (`row_acceleration_std_px`
+#: 100 px/s^2 against 400), on the default measurement, track and colours: a passer-by nearer
+#: than the target has their chest rows higher, and drags a track's row with them.
+ROWS: dict[str, dict[str, object]] = {
+    "row_slow": {"target_filter": TargetFilterConfig(row_acceleration_std_px=100.0)}}
+#: The predictor learning at test time, as the paper's agent does (`checkpoint.load(learn=True)`),
+#: on the default measurement, track and colours; each session starts from the shipped checkpoint.
+LEARNING: dict[str, dict[str, object]] = {"learning": {}}
 #: Every variant but the `APPEARANCES` was measured before the colour model (`appearance`, the
 #: default since): they run without it, as they were recorded.
 BEFORE_APPEARANCE = {name: {"appearance": None, **options}
                      for name, options in (MEASURES | TRACKS | RESTARTS | HEADS).items()}
-VARIANTS = BEFORE_APPEARANCE | APPEARANCES | FLOORS | GATES | TURNS
+VARIANTS = BEFORE_APPEARANCE | APPEARANCES | FLOORS | GATES | TURNS | ROWS | LEARNING
 
 
 @functools.lru_cache(maxsize=1)
@@ -137,8 +150,12 @@ def shipped_model() -> AgentModel:
 
 
 def focus_policy(variant: str) -> ControllerPolicy:
+    """The focus-steered policy of `variant`; a `LEARNING` one on a fresh copy of the shipped
+    checkpoint whose predictor learns (so call it once per session)."""
     config = ControllerConfig(steer="focus", **VARIANTS[variant])  # type: ignore[arg-type]
-    return ControllerPolicy(f"ease_focus_pid ({variant})", EaseController(shipped_model(), config))
+    model = shipped_model() if variant not in LEARNING else \
+        checkpoint.load(checkpoint_of("ease_focus_pid"), learn=True, threads=1, backend="onnxruntime")
+    return ControllerPolicy(f"ease_focus_pid ({variant})", EaseController(model, config))
 
 
 def session(variant: str, scenario: str, seed: int) -> dict[str, object]:
@@ -173,12 +190,18 @@ def stored_row(scenario: str) -> list[dict[str, object]]:
     return [store.get(key)["session"] for key in keys]
 
 
-def headline(variants: list[str], workers: int) -> dict[str, object]:
-    jobs = [(v, scenario, seed) for v in variants for scenario in SCENARIOS for seed in HEADLINE_SEEDS]
+def headline(variants: list[str], workers: int, scenarios: tuple[str, ...] = SCENARIOS) -> dict[str, object]:
+    jobs = [(v, scenario, seed) for v in variants for scenario in scenarios for seed in HEADLINE_SEEDS]
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         done = list(pool.map(session, *zip(*jobs, strict=True)))
+    return headline_record(variants, done, scenarios)
+
+
+def headline_record(variants: list[str], done: list[dict[str, object]],
+                    scenarios: tuple[str, ...]) -> dict[str, object]:
+    """The headline sessions `done` per scenario and variant, beside the table's own row."""
     record: dict[str, object] = {"seeds": list(HEADLINE_SEEDS), "frames": SESSION_STEPS}
-    for scenario in SCENARIOS:
+    for scenario in scenarios:
         record[scenario] = {f"{default_variant()} (the table's ease_focus_pid)": cell(stored_row(scenario)),
                             **{v: cell([d for d in done if d["variant"] == v and d["scenario"] == scenario])
                                for v in variants}}
@@ -189,7 +212,7 @@ def family(variants: list[str]) -> str:
     """The results file's name: the track and head variants alone have their own."""
     groups = (("focus_tracks", TRACKS), ("focus_restart", RESTARTS), ("focus_head", HEADS),
               ("focus_appearance", APPEARANCES), ("focus_floor", FLOORS), ("focus_gate", GATES),
-              ("focus_turn", TURNS))
+              ("focus_turn", TURNS), ("focus_rows", ROWS), ("focus_learning", LEARNING))
     for name, group in groups:
         if set(variants) <= set(group):
             return name
@@ -203,17 +226,29 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="one short session, nothing written")
     parser.add_argument("--headline", action="store_true", help="the headline table's seeds and scenarios")
     parser.add_argument("--workers", type=int, default=2, help="parallel sessions (--headline)")
+    parser.add_argument("--scenarios", default=",".join(SCENARIOS),
+                        help="the headline's scenarios to run (--headline; default all)")
     args = parser.parse_args()
     variants = args.variants.split(",")
     if args.headline:
-        finish(f"{family(variants)}-headline", headline(variants, args.workers), quick=False)
+        scenarios = tuple(args.scenarios.split(","))
+        if unknown := set(scenarios) - set(SCENARIOS):
+            raise SystemExit(f"unknown scenario(s) {', '.join(sorted(unknown))}; "
+                             f"choose from {', '.join(SCENARIOS)}")
+        suffix = "" if scenarios == SCENARIOS else "-" + "-".join(scenarios)
+        record = headline(variants, args.workers, scenarios)
+        finish(f"{family(variants)}-headline{suffix}", record, quick=False)
         return
     torch.set_num_threads(1)
     frames, seeds = (300, TUNING_SEEDS[:1]) if args.quick else (SESSION_STEPS, TUNING_SEEDS)
     record: dict[str, object] = {"scenario": args.scenario, "seeds": list(seeds), "frames": frames}
     for name in variants:
         started = time.monotonic()
-        traces = run_episodes(focus_policy(name), args.scenario, seeds, max_steps=frames)
+        if name in LEARNING:  # each session from the shipped checkpoint, not from the last one's learning
+            traces = [run_episodes(focus_policy(name), args.scenario, [seed], max_steps=frames)[0]
+                      for seed in seeds]
+        else:
+            traces = run_episodes(focus_policy(name), args.scenario, seeds, max_steps=frames)
         record[name] = {**summary(traces), "seconds": round(time.monotonic() - started)}
         print(name, record[name], flush=True)
     finish(f"{family(variants)}-{args.scenario}", record, quick=args.quick)

@@ -41,6 +41,9 @@ class TargetFilterConfig:
     focused_peak_ratio: float = 3.0
     measurement_std_px: float = 12.0  # half a grid cell at 224 px
     acceleration_std_px: float = 400.0  # px/s^2: how fast the target's image motion may change
+    #: The same for the row alone (None: `acceleration_std_px`): a person's row moves with their
+    #: distance, which changes slowly, while a nearer passer-by's chest is rows higher.
+    row_acceleration_std_px: float | None = None
     #: A measurement further than this from the prediction (squared Mahalanobis distance; 13.8 is
     #: the chi-square 99.9 % point for 2 dof) is an outlier, not the target: when the target
     #: leaves the view, u_t jumps to wherever the background happens to be least predictable.
@@ -94,8 +97,12 @@ class TargetFilter:
         kf.H = np.array([[1, 0, 0, 0], [0, 1, 0, 0]], dtype=float)
         kf.R = np.eye(2) * c.measurement_std_px**2
         # Piecewise-constant white acceleration, per axis; state order (x, y, vx, vy).
-        kf.Q = Q_discrete_white_noise(dim=2, dt=c.dt, var=c.acceleration_std_px**2, block_size=2,
-                                      order_by_dim=False)
+        unit = Q_discrete_white_noise(dim=2, dt=c.dt, var=1.0)  # (position, velocity) for var 1
+        row_std = c.acceleration_std_px if c.row_acceleration_std_px is None else c.row_acceleration_std_px
+        kf.Q = np.zeros((4, 4))
+        for axis, std in ((0, c.acceleration_std_px), (1, row_std)):
+            index = np.ix_([axis, axis + 2], [axis, axis + 2])
+            kf.Q[index] = unit * std**2
         kf.P = np.diag([self.width**2, self.height**2, 200.0**2, 200.0**2])
         kf.x = np.array([[self.width / 2], [self.height / 2], [0.0], [0.0]])
         return kf

@@ -15,8 +15,9 @@ environment has its own recurrent states and episodes.
 
 Checkpoints: `agent.pt` (what `ease agent` and `ease sim` load) and `resume.pt` (the learner's
 and predictor's optimisers, counters and random states) every `checkpoint_every` steps and at
-the end. The replay buffer is not saved (1.5 GB at the paper's size): a resumed run refills it
-from its own new experience before it learns again.
+the end, with the run's training curve (`curve.csv`, `curve.png`: `curve.py`). The replay buffer
+is not saved (1.5 GB at the paper's size): a resumed run refills it from its own new experience
+before it learns again.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from ease_agent.control.replay_buffer import NO_ACTION
 from ease_agent.control.reward import VARIANTS, reward
 from ease_agent.optim import load_optimiser_state
 from ease_agent.perception.pipeline import Perception, PerceptionConfig, PerceptionResult
+from ease_agent.training import curve
 from ease_agent.training.feature_env import FeatureEnvSpec, InTurnVectorEnv, feature_envs, frames_of
 from sim_twin.env import EaseTrackEnv
 from sim_twin.task.primitives import PrimitiveConfig
@@ -54,15 +56,19 @@ class TrainConfig:
     scenario: str = "room"
     steps: int = 300_000  # camera frames
     stage_one_steps: int = 50_000
-    update_every: int = 4  # frames per learner update
+    #: Frames per learner update: one every 4 decisions at the default decision period (the
+    #: paper's SB3 `train_freq` of 4 agent steps, with Atari's 4-frame skip).
+    update_every: int = 16
     checkpoint_every: int = 10_000
     calibration_frames: int = 64  # twin frames for the random encoder's batch-norm statistics
     seed: int = 0
     device: str = "cpu"
     width: int = 224
     height: int = 224
-    #: Frames each decision's primitive is held; perception still runs on every frame.
-    action_repeat: int = 1
+    #: Frames each decision's primitive is held; perception still runs on every frame. 4: a
+    #: decision every 4 frames learnt as well as one every frame in the same frames, at 1.45x
+    #: the frames per second (docs/control.md, "How often the agent decides"); 1: every frame.
+    action_repeat: int = 4
     #: Twin environments stepped together, each with its own episodes.
     environments: int = 2
     #: Each environment (and its encoder) in a spawned process of its own; False: all in this
@@ -97,7 +103,8 @@ class TrainConfig:
 class Progress:
     step: int = 0  # frames
     episode: int = 0
-    episode_scores: list[tuple[float, int]] = field(default_factory=list)  # (AR, AL) per finished episode
+    #: (AR, AL, the step it ended at) per finished episode: the run's curve (`curve.py`).
+    episode_scores: list[tuple[float, int, int]] = field(default_factory=list)
     last_update: UpdateStats | None = None
     seconds: float = 0.0
     decisions: int = 0
@@ -193,6 +200,8 @@ class Trainer:
                     "progress": asdict(self.progress) | {"last_update": None},
                     "config": {"variant": c.variant, "scenario": c.scenario},
                     "rng": self.learner.rng.bit_generator.state}, self.out / "resume.pt")
+        curve.write_run_curve(self.progress.episode_scores, self.out,
+                              f"{c.variant} in {c.scenario}, seed {c.seed}")
         self._saved_at = self.progress.step
         return self.out / "agent.pt"
 
@@ -211,7 +220,7 @@ class Trainer:
         self.perception.encoder.weights_changed()
         progress = state["progress"]
         self.progress = Progress(progress["step"], progress["episode"],
-                                 [tuple(s) for s in progress["episode_scores"]], None, progress["seconds"],
+                                 curve.with_steps(progress["episode_scores"]), None, progress["seconds"],
                                  progress.get("decisions", 0))
         self.learner.rng.bit_generator.state = state["rng"]
         self._saved_at = self.progress.step
@@ -283,7 +292,7 @@ class Trainer:
         replay.add(decided.features, decided.alpha, stream.action, total, terminated, episode, ring)
         if terminated or truncated:
             replay.add(result.features, result.alpha, NO_ACTION, 0.0, False, episode, ring)
-            self.progress.episode_scores.append((stream.tracking, stream.frames))
+            self.progress.episode_scores.append((stream.tracking, stream.frames, self.progress.step))
             self.progress.episode += 1
             stream.restarting = True
         return frames

@@ -60,7 +60,7 @@ TRAIN_OPTIONS = (
     _train("--seed", "seed", int, "the run's seed (the DQN's too)"),
     _train("--device", "device", str, "cpu, or cuda where there is one"),
     _train("--checkpoint-every", "checkpoint_every", int, "steps between checkpoints"),
-    _train("--update-every", "update_every", int, "environment steps per learner update"),
+    _train("--update-every", "update_every", int, "camera frames per learner update"),
     _train("--environments", "environments", int,
            "twin environments at once, each rendering and encoding in its own process"),
     _train("--action-repeat", "action_repeat", int,

@@ -49,7 +49,9 @@ EVALUATION_EPISODES = (97, 98, 99)
 def small_task(out: Path, seed: int = 0) -> Trainer:
     config = TrainConfig(
         variant="supervised", steps=500, stage_one_steps=100, update_every=1, checkpoint_every=10**9,
-        calibration_frames=32, seed=seed, environments=1, environment_processes=False,
+        # A decision every frame (the default decides every 4th): the task and its figures were
+        # measured so, and 500 frames hold a quarter of the decisions otherwise.
+        calibration_frames=32, seed=seed, environments=1, environment_processes=False, action_repeat=1,
         # ONNX Runtime runs the frozen encoder, as `ease train` does: 1.8x torch's pass.
         perception=PerceptionConfig(encoder=EncoderConfig(backend="onnxruntime")),
         dqn=DqnConfig(hidden=64, replay_capacity=5000, batch=16, learning_rate=1e-3, gamma=0.9, burn_in=2,

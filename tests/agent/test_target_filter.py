@@ -136,3 +136,28 @@ def test_a_lost_track_restarts_on_the_next_focus() -> None:
     assert abs(restarted.point[0] - 30.0) < 3 and not restarted.lost
     restarted.reset()
     assert restarted.restarts == 0 and not restarted.started
+
+
+def test_a_slow_row_follows_a_rising_focus_more_slowly_and_a_column_as_before() -> None:
+    """`row_acceleration_std_px`: a focus dragged up the image (a nearer passer-by's chest) moves
+    the track's row less than by default; the column's motion is followed exactly as before."""
+
+    def after_drift(config: TargetFilterConfig, step: tuple[float, float]) -> tuple[float, float]:
+        target = TargetFilter(224, 224, config)
+        for _ in range(30):  # at rest first
+            target.update((112.0, 112.0), peaked(3))
+        x, y = 112.0, 112.0
+        for _ in range(15):
+            x, y = x + step[0], y + step[1]
+            point = target.update((x, y), peaked(3))
+        return point
+
+    default, slow_row = TargetFilterConfig(), TargetFilterConfig(row_acceleration_std_px=100.0)
+    rising = 112.0 - 15 * 4.0  # where the focus ends, 4 px a frame up
+    lag_default = after_drift(default, (0.0, -4.0))[1] - rising
+    lag_slow = after_drift(slow_row, (0.0, -4.0))[1] - rising
+    assert lag_slow > lag_default + 5.0 and lag_default > 0
+    assert after_drift(default, (4.0, 0.0)) == pytest.approx(after_drift(slow_row, (4.0, 0.0)))
+    # A row as quick as the column is the default filter, as it was before the option.
+    same = TargetFilter(224, 224, TargetFilterConfig(row_acceleration_std_px=400.0))
+    np.testing.assert_allclose(same.kf.Q, TargetFilter(224, 224).kf.Q)

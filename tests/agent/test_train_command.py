@@ -19,15 +19,17 @@ def train(*arguments: str) -> subprocess.CompletedProcess[str]:
 
 def test_train_checkpoints_and_resumes(tmp_path: Path) -> None:
     out = tmp_path / "run"
+    # A decision every frame: 35 frames of the default's every 4th hold too few for a replayed window.
     common = ["--variant", "hybrid", "--stage-one", "10", "--hidden", "32", "--replay", "500",
-              "--epsilon-decay", "20", "--out", str(out), "--checkpoint-every", "15", "--threads", "1"]
+              "--epsilon-decay", "20", "--out", str(out), "--checkpoint-every", "15", "--threads", "1",
+              "--action-repeat", "1", "--update-every", "4"]
     first = train("--steps", "30", *common)
     assert first.returncode == 0, first.stderr
     report = json.loads(first.stdout.strip().splitlines()[-1])
     assert report["steps"] == 30 and Path(report["checkpoint"]) == out / "agent.pt"
     assert "step/s" in first.stderr  # the progress bar
     model = checkpoint.load(out / "agent.pt")
-    assert model.info["variant"] == "hybrid" and model.info["steps"] == 30
+    assert model.info["variant"] == "hybrid" and model.info["steps"] == 30 and model.action_repeat == 1
     # By default the encoder is Lite0's ImageNet weights (nothing from the twin), named by digest.
     encoder = model.perception.encoder.config
     assert (encoder.architecture, encoder.weights) == ("efficientnet_lite0", "imagenet")

@@ -8,6 +8,7 @@ import signal
 from dataclasses import replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -18,6 +19,7 @@ from ease_agent.control.dqn import DqnConfig
 from ease_agent.control.replay_buffer import NO_ACTION
 from ease_agent.perception.encoder import LITE0, STRIDE_16, EncoderConfig, FeatureEncoder
 from ease_agent.perception.pipeline import Perception, PerceptionConfig
+from ease_agent.training import curve
 from ease_agent.training.feature_env import FeatureEnvSpec, feature_envs, make_feature_env
 from ease_agent.training.trainer import TrainConfig, Trainer
 from sim_twin.env import EaseTrackEnv
@@ -127,6 +129,12 @@ def test_a_decision_is_stored_once_with_the_rewards_of_the_frames_it_was_held_fo
         trainer.close()
     assert trainer.progress.step == 40 == len(frame_rewards)
     assert trainer.progress.decisions == 20
+    # The run's curve: each finished episode's AR, AL and the step it ended at (12 frames each).
+    episodes = curve.read_csv(tmp_path / "curve.csv")
+    assert [(round(ar, 3), al) for ar, al, _ in episodes] == [
+        (round(s[0], 3), s[1]) for s in trainer.progress.episode_scores]
+    assert [step for *_, step in episodes] == [12, 24, 36]
+    assert cv2.imread(str(tmp_path / "curve.png")) is not None
     # Episodes of 12 frames: 6 decisions each, then the final observation (no action).
     assert [score[1] for score in trainer.progress.episode_scores] == [12, 12, 12]
     assert stored == 3 * 7 + 2 and (actions == NO_ACTION).sum() == 3

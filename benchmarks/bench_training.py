@@ -42,7 +42,7 @@ LITE0 = EncoderConfig(weights="imagenet", architecture="efficientnet_lite0", bac
 #: The DQN the rates are taken with (LSTM-QVal 256; the paper's 1024 is measured beside it).
 DQN = DqnConfig(hidden=256, batch=32, learning_rate=1e-4, gamma=0.99, target_sync_every=500,
                 replay_capacity=5_000, epsilon_decay_steps=1_000)
-#: The trainer's decision period before (a decision and an update every 4 frames), the baseline.
+#: The trainer's decision period before (a decision every frame, an update every 4), the baseline.
 EVERY_FRAME = {"action_repeat": 1, "update_every": 4}
 
 
@@ -79,6 +79,8 @@ def training_rates(stage_one: int, learning: int, **changes: Any) -> Rates:
             marks["start"] = (time.perf_counter(), progress.decisions)
         elif progress.step == stage_one:
             marks["stage_two"] = (time.perf_counter(), progress.decisions)
+        elif progress.step == stage_one + learning:  # before the final checkpoint and its curve
+            marks["end"] = (time.perf_counter(), progress.decisions)
 
     config = TrainConfig(variant="ease", steps=stage_one + learning, stage_one_steps=stage_one,
                          checkpoint_every=10**9, dqn=DQN, perception=PerceptionConfig.for_encoder(LITE0))
@@ -87,11 +89,10 @@ def training_rates(stage_one: int, learning: int, **changes: Any) -> Rates:
         trainer = Trainer(config, Path(folder))
         try:
             trainer.run(on_step)
-            ended, decisions = time.perf_counter(), trainer.progress.decisions
             updates = trainer.learner.updates
         finally:
             trainer.close()
-    (started, _), (second, decided) = marks["start"], marks["stage_two"]
+    (started, _), (second, decided), (ended, decisions) = marks["start"], marks["stage_two"], marks["end"]
     return Rates((stage_one - 1) / (second - started), learning / (ended - second),
                  (decisions - decided) / (ended - second), updates)
 

@@ -175,8 +175,8 @@ def cell(sessions: list[dict[str, object]]) -> dict[str, object]:
 def default_variant() -> str:
     """The variant `ease_focus_pid` runs by default (the table's row)."""
     default = focus_controller()
-    return next(name for name, options in VARIANTS.items()
-                if all(getattr(default, key) == value for key, value in options.items()))
+    return next(name for name, options in VARIANTS.items()  # one that sets nothing names nothing
+                if options and all(getattr(default, key) == value for key, value in options.items()))
 
 
 def stored_row(scenario: str) -> list[dict[str, object]]:

@@ -30,7 +30,7 @@ class DqnConfig:
     target_sync_every: int = 1_000  # learner updates between target-network copies
     epsilon_start: float = 1.0
     epsilon_end: float = 0.02
-    epsilon_decay_steps: int = 100_000  # environment steps of decay, counted from the TD stage
+    epsilon_decay_steps: int = 100_000  # camera frames of decay, counted from the TD stage
     gradient_clip: float = 10.0
     #: Rewards summed before bootstrapping (1: the paper's one-step target; at most `unroll`).
     #: A longer sum carries a small per-step advantage (a turn that gains a degree) through a

@@ -73,7 +73,8 @@ def plot(runs: Mapping[str, Sequence[Episode]], path: Path, title: str = "", win
     ar_axes.set_ylabel(f"AR per episode (mean of {window})")
     al_axes.set_ylabel(f"AL per episode (mean of {window})")
     al_axes.set_xlabel("step (camera frames)")
-    ar_axes.legend(loc="best", fontsize="small")
+    if any(runs.values()):  # a checkpoint before the first episode ends has nothing to label
+        ar_axes.legend(loc="best", fontsize="small")
     if title:
         ar_axes.set_title(title)
     figure.tight_layout()

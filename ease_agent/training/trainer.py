@@ -65,9 +65,10 @@ class TrainConfig:
     device: str = "cpu"
     width: int = 224
     height: int = 224
-    #: Frames each decision's primitive is held; perception still runs on every frame. 4: a
-    #: decision every 4 frames learnt as well as one every frame in the same frames, at 1.45x
-    #: the frames per second (docs/control.md, "How often the agent decides"); 1: every frame.
+    #: Frames each decision's primitive is held; perception still runs on every frame. 4: with
+    #: the updates per decision kept, a decision every 4th frame learnt no worse than one every
+    #: frame in the same frames (within the seeds' spread), at 1.5x the frames per second
+    #: (docs/control.md, "How often the agent decides"); 1: every frame.
     action_repeat: int = 4
     #: Twin environments stepped together, each with its own episodes.
     environments: int = 2

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from filterpy.common import Q_discrete_white_noise
 
 from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
 
@@ -158,6 +159,7 @@ def test_a_slow_row_follows_a_rising_focus_more_slowly_and_a_column_as_before() 
     lag_slow = after_drift(slow_row, (0.0, -4.0))[1] - rising
     assert lag_slow > lag_default + 5.0 and lag_default > 0
     assert after_drift(default, (4.0, 0.0)) == pytest.approx(after_drift(slow_row, (4.0, 0.0)))
-    # A row as quick as the column is the default filter, as it was before the option.
-    same = TargetFilter(224, 224, TargetFilterConfig(row_acceleration_std_px=400.0))
-    np.testing.assert_allclose(same.kf.Q, TargetFilter(224, 224).kf.Q)
+    # Without it the filter's noise is filterpy's white acceleration on both axes, as before.
+    before = Q_discrete_white_noise(dim=2, dt=default.dt, var=default.acceleration_std_px**2, block_size=2,
+                                    order_by_dim=False)
+    np.testing.assert_allclose(TargetFilter(224, 224).kf.Q, before)

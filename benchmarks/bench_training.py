@@ -3,13 +3,13 @@
 environments, each rendering and encoding in a spawned process of its own, overlapping the
 learner) against the issue's 30 frames/s; against the trainer deciding every frame with an
 update every 4 frames (its default before, "today's trainer" of the agent issue); against the
-same trainer in lock-step (one environment in the learner's process: its shape before that); against the two
-environments stepping together rather than in turn (`TrainConfig.environment_groups` 1); and
-against the bare environment (physics + render a frame, random actions, no perception or
-learning), all measured in the same run. Beside them: deciding every 4th frame but updating
-every 4th frame, and the paper's 1024-unit LSTM-QVal, to show what each costs. The encoder is
-Lite0 (ImageNet) in ONNX Runtime with the predictor on its stride-16 stage, `ease train`'s
-default.
+same trainer in lock-step (one environment in the learner's process: its shape before that);
+against the two environments stepping together rather than in turn
+(`TrainConfig.environment_groups` 1); and against the bare environment (physics + render a
+frame, random actions, no perception or learning), all measured in the same run. Beside them:
+deciding every 4th frame but updating every 4th frame, and the paper's 1024-unit LSTM-QVal, to
+show what each costs. The encoder is Lite0 (ImageNet) in ONNX Runtime with the predictor on its
+stride-16 stage, `ease train`'s default.
 
     .venv/bin/python benchmarks/bench_training.py [--quick] [--steps 400]
 

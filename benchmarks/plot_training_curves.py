@@ -18,7 +18,8 @@ import torch
 from ease_agent.training import curve
 
 
-def run_episodes(folder: Path) -> list[curve.Episode]:
+def episodes_of_run(folder: Path) -> list[curve.Episode]:
+    """A run folder's finished episodes: its curve.csv, or an older run's resume.pt."""
     if (folder / "curve.csv").is_file():
         return curve.read_csv(folder / "curve.csv")
     if (folder / "resume.pt").is_file():
@@ -37,7 +38,7 @@ def main() -> None:
     names = args.names.split(",") if args.names else [run.name for run in args.runs]
     if len(names) != len(args.runs):
         raise SystemExit(f"{len(names)} names for {len(args.runs)} runs")
-    curve.plot({name: run_episodes(run) for name, run in zip(names, args.runs, strict=True)}, args.out,
+    curve.plot({name: episodes_of_run(run) for name, run in zip(names, args.runs, strict=True)}, args.out,
                title=args.title)
     print(f"wrote {args.out}", file=sys.stderr)
 

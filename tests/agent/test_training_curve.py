@@ -39,7 +39,8 @@ def test_the_curve_reads_back_and_draws_each_run(tmp_path: Path) -> None:
 
 def test_the_figure_of_several_runs_reads_their_folders(tmp_path: Path) -> None:
     new, old = tmp_path / "new", tmp_path / "old"
-    new.mkdir(), old.mkdir()
+    new.mkdir()
+    old.mkdir()
     curve.write_csv([(5.0, 200, 200), (9.0, 200, 400)], new / "curve.csv")
     # A run saved before the trainer recorded steps: (AR, AL) pairs in its resume.pt.
     torch.save({"progress": {"episode_scores": [[1.0, 200], [2.0, 120]]}}, old / "resume.pt")

@@ -17,8 +17,11 @@ view's colours as a measurement (`AppearanceConfig.measurement_floor`); the `GAT
 the focus among the cells within the kept track's gate (`ControllerConfig.focus_in_gate`); the
 `TURNS` variants move the track by the base's own turn (`ControllerConfig.turn_compensation`);
 the `ROWS` one gives the track's row a slower motion than its column
-(`TargetFilterConfig.row_acceleration_std_px`); the `LEARNING` one lets the predictor learn at
-test time, as the paper's agent does.
+(`TargetFilterConfig.row_acceleration_std_px`); the `WIDTHS` one narrows the track's measurement
+noise (`TargetFilterConfig.measurement_std_px`, so its gate) from 10 to 6 px; the `PEAKS` ones keep
+a track on each of the error map's few strongest peaks and follow the one the target track holds
+(`ControllerConfig.peak_tracks`, docs/control.md "Peak tracks"); the `LEARNING` one lets the
+predictor learn at test time, as the paper's agent does.
 
 60-s sessions on tuning seeds 1000-1009 (outside the headline table's 0-19); the twin's truth
 scores, nothing reads it while the sessions run. `--headline` runs the chosen variants on the
@@ -36,7 +39,8 @@ Writes benchmarks/results/focus_measures-SCENARIO.json, or -headline.json with -
 (focus_tracks-... for the `TRACKS` variants alone, focus_restart-... for the `RESTARTS` ones,
 focus_head-... for the `HEADS` ones, focus_appearance-... for the `APPEARANCES` ones,
 focus_floor-... for the `FLOORS` ones, focus_gate-... for the `GATES` ones, focus_turn-... for
-the `TURNS` ones, focus_rows-... for the `ROWS` one, focus_learning-... for the `LEARNING` one).
+the `TURNS` ones, focus_rows-... for the `ROWS` one, focus_widths-... for the `WIDTHS` one,
+focus_peaks-... for the `PEAKS` ones, focus_learning-... for the `LEARNING` one).
 """
 
 from __future__ import annotations
@@ -58,6 +62,7 @@ from ease_agent.checkpoint import AgentModel
 from ease_agent.control.appearance import AppearanceConfig
 from ease_agent.control.controller import ControllerConfig, EaseController
 from ease_agent.control.head import HeadConfig
+from ease_agent.control.peak_tracks import PeakTracksConfig
 from ease_agent.control.target_filter import TargetFilterConfig
 from ease_agent.evaluation.episodes import ControllerPolicy, run_episodes
 from ease_agent.evaluation.intervals import t_interval
@@ -135,11 +140,22 @@ ROWS: dict[str, dict[str, object]] = {
 #: The predictor learning at test time, as the paper's agent does (`checkpoint.load(learn=True)`),
 #: on the default measurement, track and colours; each session starts from the shipped checkpoint.
 LEARNING: dict[str, dict[str, object]] = {"learning": {}}
+#: A narrower gate on the default measurement, track and colours: the measurement's noise halved
+#: (`measurement_std_px` 6 against 12; a cell of the stride-16 map is 16 px, its rounding 4.6 px),
+#: so a passer-by's error one or two cells from the track no longer passes for the target's.
+WIDTHS: dict[str, dict[str, object]] = {
+    "gate_narrow": {"target_filter": TargetFilterConfig(measurement_std_px=6.0)}}
 #: Every variant but the `APPEARANCES` was measured before the colour model (`appearance`, the
 #: default since): they run without it, as they were recorded.
 BEFORE_APPEARANCE = {name: {"appearance": None, **options}
                      for name, options in (MEASURES | TRACKS | RESTARTS | HEADS).items()}
-VARIANTS = BEFORE_APPEARANCE | APPEARANCES | FLOORS | GATES | TURNS | ROWS | LEARNING
+#: Every peak of the focus's error map tracked, the target's track taking only the peak assigned
+#: to it (`ControllerConfig.peak_tracks`), on the default measurement, track and colours; a lost
+#: track taking a claimed peak after 1.5 s (the default) or at once.
+PEAKS: dict[str, dict[str, object]] = {
+    "peaks": {"peak_tracks": PeakTracksConfig()},
+    "peaks_claim_now": {"peak_tracks": PeakTracksConfig(claim_after=0)}}
+VARIANTS = BEFORE_APPEARANCE | APPEARANCES | FLOORS | GATES | TURNS | ROWS | LEARNING | WIDTHS | PEAKS
 
 
 @functools.lru_cache(maxsize=1)
@@ -212,7 +228,8 @@ def family(variants: list[str]) -> str:
     """The results file's name: the track and head variants alone have their own."""
     groups = (("focus_tracks", TRACKS), ("focus_restart", RESTARTS), ("focus_head", HEADS),
               ("focus_appearance", APPEARANCES), ("focus_floor", FLOORS), ("focus_gate", GATES),
-              ("focus_turn", TURNS), ("focus_rows", ROWS), ("focus_learning", LEARNING))
+              ("focus_turn", TURNS), ("focus_rows", ROWS), ("focus_learning", LEARNING),
+              ("focus_widths", WIDTHS), ("focus_peaks", PEAKS))
     for name, group in groups:
         if set(variants) <= set(group):
             return name

@@ -15,6 +15,7 @@ from ease_agent.checkpoint import AgentModel
 from ease_agent.control.appearance import AppearanceConfig, AppearanceModel
 from ease_agent.control.dqn import QPolicy
 from ease_agent.control.head import HeadConfig, HeadController, column_after_pan
+from ease_agent.control.peak_tracks import PeakTracks, PeakTracksConfig
 from ease_agent.control.steering import EXPECTED_DISTANCE_M, PidConfig, Steering, bearing_of, distance_of
 from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
 from ease_agent.perception.error_map import Attention, attention, without_bands
@@ -66,6 +67,11 @@ class ControllerConfig:
     #: (`head.column_after_pan`), so the track's velocity is the target's own motion and not the
     #: robot's. Off: the constant-velocity model takes the robot's turn as the target's motion.
     turn_compensation: bool = False
+    #: Track every peak of the focus's error map, each with its own Kalman track, the target's
+    #: taking only the peak assigned to it (`control/peak_tracks.py`): a passer-by's error is
+    #: claimed by their own track instead of dragging the target's. None: the view's strongest
+    #: cell is the target's measurement, as before.
+    peak_tracks: PeakTracksConfig | None = None
 
     def __post_init__(self) -> None:
         if self.steer not in ("policy", "focus"):
@@ -88,7 +94,8 @@ class ControllerConfig:
         appearance = f"/{self.appearance.identity}" if self.appearance is not None else ""
         gate = f"/gate{self.focus_in_gate:g}" if self.focus_in_gate is not None else ""
         turn = "/turn" if self.turn_compensation and self.head is None else ""
-        return f"{self.focus_measure}/{self.focus_smoothing:g}{restart}{appearance}{gate}{turn}"
+        peaks = f"/{self.peak_tracks.identity}" if self.peak_tracks is not None else ""
+        return f"{self.focus_measure}/{self.focus_smoothing:g}{restart}{appearance}{gate}{turn}{peaks}"
 
 
 def within_gate(error: torch.Tensor, target: TargetFilter, width: int, height: int, tau: float,
@@ -145,6 +152,7 @@ class EaseController:
         self._smoothed: torch.Tensor | None = None
         self.head = HeadController(self.config.head) if self.config.head is not None else None
         self.appearance: AppearanceModel | None = None
+        self.peaks: PeakTracks | None = None  # the other spots' tracks (`peak_tracks`)
         #: The base's turn for the coming frame the track was moved by (`turn_compensation`).
         self._compensated_turn = 0.0
 
@@ -161,6 +169,8 @@ class EaseController:
             self.target.reset()
         if self.appearance is not None:
             self.appearance.reset()
+        if self.peaks is not None:
+            self.peaks.reset()
 
     def decide(self, image: np.ndarray, stamp_ns: int = 0, bumper: bool = False) -> Decision:
         result = self.perception.step(image, stamp_ns)
@@ -211,7 +221,7 @@ class EaseController:
         base_turn = self.primitives[action].angular * self.config.target_filter.dt
         turned = self.head.step(self.target.point[0] if self.target.started else None, width, base_turn)
         if turned:
-            self.target.camera_panned(lambda x: column_after_pan(x, width, turned))
+            self._camera_panned(turned, width)
         if self.head.saccades != saccades:
             self._smoothed = None
         return self.head.pan
@@ -225,7 +235,14 @@ class EaseController:
         extra, width = turn - self._compensated_turn, self.target.width
         self._compensated_turn = turn
         if extra:
-            self.target.camera_panned(lambda x: column_after_pan(x, width, extra))
+            self._camera_panned(extra, width)
+
+    def _camera_panned(self, turn: float, width: int) -> None:
+        """The camera turned by `turn` (rad): the tracks move to where they are seen now."""
+        assert self.target is not None
+        self.target.camera_panned(lambda x: column_after_pan(x, width, turn))
+        if self.peaks is not None:
+            self.peaks.camera_panned(lambda x: column_after_pan(x, width, turn))
 
     def base_commanded(self, angular: float, head_moves: bool = True) -> None:
         """The base was sent `angular` (rad/s) for the coming frame instead of the decision's
@@ -245,16 +262,17 @@ class EaseController:
         turned, width = self.head.turned, self.target.width
         self.head.undo()
         if turned:
-            self.target.camera_panned(lambda x: column_after_pan(x, width, -turned))
+            self._camera_panned(-turned, width)
 
     def _focus_of(self, result: PerceptionResult, width: int, height: int) -> Attention | None:
         """The focus measurement the Kalman filter takes: perception's own attention, or one
         from the error map cleaned as `focus_measure` and `focus_smoothing` say, weighed by the
         track's colours (`appearance`, once the colour model has learnt enough) and taken within
-        the kept track's gate (`focus_in_gate`)."""
+        the kept track's gate (`focus_in_gate`) or, with `peak_tracks`, the peak assigned to the
+        target's track among every peak's tracks (None when it has none this frame)."""
         c = self.config
         plain = (c.focus_measure == "raw" and c.focus_smoothing == 0.0 and c.appearance is None
-                 and c.focus_in_gate is None)
+                 and c.focus_in_gate is None and c.peak_tracks is None)
         if result.cell_error is None or plain:
             return result.attention
         error = without_bands(result.cell_error) if c.focus_measure == "bands" else result.cell_error
@@ -267,6 +285,10 @@ class EaseController:
         if weights is not None:
             error = error * weights
         tau = self.perception.config.tau
+        if c.peak_tracks is not None and self.target is not None:
+            if self.peaks is None:
+                self.peaks = PeakTracks(width, height, c.target_filter, c.peak_tracks)
+            return self.peaks.target_focus(error, tau, self.target)
         if c.focus_in_gate is not None and self.target is not None:
             gated = within_gate(error, self.target, width, height, tau, c.focus_in_gate)
             if gated is not None:

@@ -18,7 +18,7 @@ the focus among the cells within the kept track's gate (`ControllerConfig.focus_
 `TURNS` variants move the track by the base's own turn (`ControllerConfig.turn_compensation`);
 the `ROWS` one gives the track's row a slower motion than its column
 (`TargetFilterConfig.row_acceleration_std_px`); the `WIDTHS` one narrows the track's measurement
-noise (`TargetFilterConfig.measurement_std_px`, so its gate) from 10 to 6 px; the `PEAKS` ones keep
+noise (`TargetFilterConfig.measurement_std_px`, so its gate) from 12 to 6 px; the `PEAKS` ones keep
 a track on each of the error map's few strongest peaks and follow the one the target track holds
 (`ControllerConfig.peak_tracks`, docs/control.md "Peak tracks"); the `LEARNING` one lets the
 predictor learn at test time, as the paper's agent does.
@@ -56,6 +56,7 @@ from pathlib import Path
 import torch
 from common import finish
 from measure_lite0_focus_steering import summary
+from tqdm import tqdm
 
 from ease_agent import checkpoint
 from ease_agent.checkpoint import AgentModel
@@ -209,7 +210,9 @@ def stored_row(scenario: str) -> list[dict[str, object]]:
 def headline(variants: list[str], workers: int, scenarios: tuple[str, ...] = SCENARIOS) -> dict[str, object]:
     jobs = [(v, scenario, seed) for v in variants for scenario in scenarios for seed in HEADLINE_SEEDS]
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        done = list(pool.map(session, *zip(*jobs, strict=True)))
+        # A headline takes half an hour or more: a bar says how far it is (on stderr).
+        done = list(tqdm(pool.map(session, *zip(*jobs, strict=True)), total=len(jobs), desc="sessions",
+                         unit="session"))
     return headline_record(variants, done, scenarios)
 
 

@@ -70,7 +70,7 @@ class ControllerConfig:
     #: Track every peak of the focus's error map, each with its own Kalman track, the target's
     #: taking only the peak assigned to it (`control/peak_tracks.py`): a passer-by's error is
     #: claimed by their own track instead of dragging the target's. None: the view's strongest
-    #: cell is the target's measurement, as before.
+    #: cell is the target's measurement, as before. Set, it takes the place of `focus_in_gate`.
     peak_tracks: PeakTracksConfig | None = None
 
     def __post_init__(self) -> None:

@@ -8,13 +8,14 @@ or two at a time, each step within the track's gate (docs/control.md, "Where the
 lost": the track was on another person in about half the frames). Colours cannot tell them
 apart; where they move can. Here every local maximum of the error map that stands out (a peak)
 is a measurement, and each peak goes to one track by a global nearest-neighbour assignment
-(the Hungarian method on the squared Mahalanobis distances, within each track's gate): the
+(the Hungarian method on each track's negative log-likelihood of it, within its gate): the
 target's track and one constant-velocity track per other spot. A passer-by's peak then belongs to
 the passer-by's track, whose prediction it keeps matching, and the target's track coasts on its
 own motion while they are hidden instead of being dragged along.
 
-A lost target track restarts on the strongest peak no other track claims; only after it has been
-lost for `claim_after` frames (longer than a passer-by takes to cross) may it take a claimed one,
+A lost target track restarts on the strongest peak no other track claims; only after `claim_after` frames
+without a measurement (counted from its last one, so the frames before it was called lost count
+too; longer than a passer-by takes to cross) may it take a claimed one,
 whose track is then dropped: a track that started on a spurious first focus leaves the person
 to an "other" track, and this hands the person back. Nothing here reads a label: the peaks are the
 predictor's own error, the tracks the same filter the target's is.
@@ -23,7 +24,7 @@ predictor's own error, the tracks the same filter the target's is.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -47,7 +48,8 @@ class PeakTracksConfig:
     #: A peak's alpha must be at least this many times the uniform 1/cells to count (the target
     #: track's own `focused_peak_ratio` for being focused, by default).
     peak_ratio: float = 3.0
-    #: Frames a lost target track waits for an unclaimed peak before taking a claimed one.
+    #: Frames since the target track's last measurement (its `lost_after` included) before, lost, it
+    #: may take a claimed peak when no unclaimed one is there.
     claim_after: int = 45
 
     def __post_init__(self) -> None:
@@ -106,8 +108,9 @@ class PeakTracks:
                  config: PeakTracksConfig | None = None) -> None:
         self.width, self.height = width, height
         self.config = config or PeakTracksConfig()
-        # The other tracks restart nothing: lost, they are dropped.
-        self.filter_config = filter_config
+        # The other tracks start on their first peak (a track waiting to be confirmed would be
+        # unstarted, never lost and never dropped), take nothing over and, lost, are dropped.
+        self.filter_config = replace(filter_config, confirm_after=1, takeover_after=0)
         self.others: list[TargetFilter] = []
         self.claimed = 0  # claimed peaks a lost target took (each dropped a track)
 
@@ -122,7 +125,7 @@ class PeakTracks:
     def target_focus(self, error: torch.Tensor, tau: float, target: TargetFilter) -> Attention | None:
         """This frame's measurement for the target track, from `error` (the focus's error map
         over cells, its softmax temperature `tau`): its assigned peak, or when the track is not
-        kept the strongest unclaimed one (a claimed one after `claim_after` lost frames); None
+        kept the strongest unclaimed one (a claimed one after `claim_after` frames unmeasured); None
         when it gets none (it coasts).
         Updates the other tracks with theirs, starts one on each peak left over and drops the
         lost ones."""
@@ -164,13 +167,16 @@ class PeakTracks:
 
     @staticmethod
     def _assigned(tracks: list[TargetFilter], peaks: list[Peak]) -> dict[int, int]:
-        """Each peak's track (peak index -> track index) by the least total squared Mahalanobis
-        distance, only within each track's gate."""
+        """Each peak's track (peak index -> track index) by the least total negative
+        log-likelihood (twice it, less a constant: the squared Mahalanobis distance plus ln det of
+        the track's spread), only within each track's gate. The distance alone favours a track
+        that has coasted, whose spread is wide: it would take the kept target's own peak."""
         if not tracks or not peaks:
             return {}
         points = np.array([p.point for p in peaks])
-        cost = np.array([t.predicted_distances(points) for t in tracks])
+        distances = np.array([t.predicted_distances(points) for t in tracks])
+        spreads = np.array([[t.predicted_log_spread()] for t in tracks])
         gates = np.array([[t.config.gate] for t in tracks])
-        cost = np.where(cost <= gates, cost, _OUTSIDE)
+        cost = np.where(distances <= gates, distances + spreads, _OUTSIDE)
         rows, cols = linear_sum_assignment(cost)
         return {int(p): int(t) for t, p in zip(rows, cols, strict=True) if cost[t, p] < _OUTSIDE}

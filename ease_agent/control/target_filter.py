@@ -196,6 +196,14 @@ class TargetFilter:
         kf = self.kf
         return self._squared_distances(points, kf.F @ kf.x, kf.F @ kf.P @ kf.F.T + kf.Q)
 
+    def predicted_log_spread(self) -> float:
+        """ln det of the covariance `predicted_distances` measures by (pixels^2 each way): how
+        widely the track expects its next measurement. A track that has coasted is wider, so
+        its distances are smaller; comparing tracks' claims on one point needs this beside them
+        (the measurement's negative log-likelihood is half their sum, less a constant)."""
+        kf = self.kf
+        return float(np.linalg.slogdet(self._innovation_covariance(kf.F @ kf.P @ kf.F.T + kf.Q))[1])
+
     def _distance(self, point: tuple[float, float]) -> float:
         """Squared Mahalanobis distance of a measurement from the predicted position (after this
         frame's predict)."""
@@ -204,10 +212,14 @@ class TargetFilter:
     def _squared_distances(self, points: np.ndarray, state: np.ndarray,
                            state_covariance: np.ndarray) -> np.ndarray:
         """Squared Mahalanobis distances of measurements `points` (N x 2) from the state's."""
-        kf = self.kf
-        innovation = np.asarray(points, dtype=float) - (kf.H @ state)[:, 0]
-        covariance = kf.H @ state_covariance @ kf.H.T + kf.R
+        innovation = np.asarray(points, dtype=float) - (self.kf.H @ state)[:, 0]
+        covariance = self._innovation_covariance(state_covariance)
         return np.array([float(row @ np.linalg.solve(covariance, row)) for row in innovation])
+
+    def _innovation_covariance(self, state_covariance: np.ndarray) -> np.ndarray:
+        """The covariance of a measurement given the state's: the position's, and the noise."""
+        kf = self.kf
+        return kf.H @ state_covariance @ kf.H.T + kf.R
 
     @property
     def point(self) -> tuple[float, float]:

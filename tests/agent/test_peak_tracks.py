@@ -8,6 +8,9 @@ with the option measures through the peaks' tracks and resets them with its own.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
+import numpy as np
 import pytest
 import torch
 
@@ -162,3 +165,28 @@ def test_in_the_twin_the_controller_measures_through_the_peaks_tracks_and_resets
     assert max(others) >= 1  # the room's own error is tracked beside the person
     controller.reset()
     assert controller.peaks.others == [] and not controller.target.started
+
+
+def test_a_peak_goes_to_the_track_likelier_to_have_made_it_not_to_the_widest() -> None:
+    """Two tracks predict the same place, one sure of it, one that has coasted (four times the
+    position variance): a peak near that place has the smaller squared distance from the wide
+    one, yet is the sure one's (the likelihood counts the spread)."""
+    sure, coasted = TargetFilter(SIZE, SIZE), TargetFilter(SIZE, SIZE)
+    for track in (sure, coasted):
+        for _ in range(10):
+            track.update((100.0, 100.0), attention(error_of({(6, 6): 1.5}), SIZE, SIZE).alpha)
+    coasted.kf.P[:2, :2] *= 4.0
+    peak = peaks_of(error_of({(6, 7): 1.5}), SIZE, SIZE, DEFAULT_TAU, PeakTracksConfig())[0]
+    distances = [float(t.predicted_distances(np.array([peak.point]))[0]) for t in (sure, coasted)]
+    assert distances[1] < distances[0] < sure.config.gate  # the distance alone would pick the wide one
+    assert PeakTracks._assigned([sure, coasted], [peak]) == {0: 0}
+    assert PeakTracks._assigned([coasted, sure], [peak]) == {0: 1}
+
+
+def test_the_other_tracks_start_on_their_first_peak_even_if_the_targets_must_be_confirmed() -> None:
+    config = replace(TargetFilter(SIZE, SIZE).config, confirm_after=3, takeover_after=2)
+    target = TargetFilter(SIZE, SIZE, config)
+    tracks = PeakTracks(SIZE, SIZE, config)
+    tracks.target_focus(error_of({(2, 11): 1.5, (ROW, TARGET_COLUMN): 1.2}), DEFAULT_TAU, target)
+    assert len(tracks.others) == 1 and tracks.others[0].started  # not waiting, so it can be lost
+    assert target.config.confirm_after == 3  # the target's own track still waits

@@ -240,9 +240,13 @@ class EaseController:
     def _camera_panned(self, turn: float, width: int) -> None:
         """The camera turned by `turn` (rad): the tracks move to where they are seen now."""
         assert self.target is not None
-        self.target.camera_panned(lambda x: column_after_pan(x, width, turn))
+
+        def column_after(x: float) -> float:
+            return column_after_pan(x, width, turn)
+
+        self.target.camera_panned(column_after)
         if self.peaks is not None:
-            self.peaks.camera_panned(lambda x: column_after_pan(x, width, turn))
+            self.peaks.camera_panned(column_after)
 
     def base_commanded(self, angular: float, head_moves: bool = True) -> None:
         """The base was sent `angular` (rad/s) for the coming frame instead of the decision's

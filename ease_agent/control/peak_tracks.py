@@ -32,7 +32,7 @@ import torch.nn.functional as F
 from scipy.optimize import linear_sum_assignment
 
 from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
-from ease_agent.perception.error_map import Attention
+from ease_agent.perception.error_map import Attention, attention
 
 #: A cost for an assignment outside a gate: never taken (the pairs above the gate are dropped).
 _OUTSIDE = 1e9
@@ -68,18 +68,11 @@ class PeakTracksConfig:
                 f"c{self.claim_after}")
 
 
-@dataclass(frozen=True)
-class Peak:
-    cell: tuple[int, int]  # (row, column)
-    point: tuple[float, float]  # the cell's centre in pixels (x, y)
-    #: The attention with every cell capped at this one's error: how far it stands out of the
-    #: view were it the strongest (the measurement its track is given; `TargetFilter.is_focused`).
-    alpha: torch.Tensor
-
-
 def peaks_of(error: torch.Tensor, width: int, height: int, tau: float,
-             config: PeakTracksConfig) -> list[Peak]:
-    """The local maxima of `error` (a cell grid) that stand out, strongest first. A weaker
+             config: PeakTracksConfig) -> list[Attention]:
+    """The local maxima of `error` (a cell grid) that stand out, strongest first, each as the
+    focus its track is given: its cell and centre, and the attention with every cell capped at
+    its error (how far it stands out were it the strongest; `TargetFilter.is_focused`). A weaker
     peak is judged as `controller.within_gate` judges the gate's strongest: the cells erring more
     count as erring as much as it, so a second person is a peak beside a first who errs more,
     while a view where many cells err as much makes no peak of any. The list ends at the first
@@ -89,13 +82,14 @@ def peaks_of(error: torch.Tensor, width: int, height: int, tau: float,
     local = F.max_pool2d(error.reshape(1, 1, rows, cols), size, stride=1, padding=config.neighbourhood)[0, 0]
     cells = torch.nonzero(error >= local).tolist()
     cells.sort(key=lambda rc: -float(error[rc[0], rc[1]]))
-    peaks: list[Peak] = []
+    peaks: list[Attention] = []
     for r, c in cells:
-        capped = torch.minimum(error, error[r, c])
-        alpha = torch.softmax((capped / (capped.mean() + 1e-12) / tau).flatten(), dim=0).reshape(rows, cols)
+        # The capped map's attention; its own argmax is any of the cells at the cap, so the
+        # peak's cell and centre are set here.
+        alpha = attention(torch.minimum(error, error[r, c]), width, height, tau).alpha
         if float(alpha[r, c]) * alpha.numel() < config.peak_ratio:
             break  # a weaker one stands out less still (more cells reach its value)
-        peaks.append(Peak((r, c), ((c + 0.5) * width / cols, (r + 0.5) * height / rows), alpha))
+        peaks.append(Attention(alpha, (r, c), ((c + 0.5) * width / cols, (r + 0.5) * height / rows)))
         if len(peaks) == config.most_peaks:
             break
     return peaks
@@ -157,8 +151,7 @@ class PeakTracks:
         self.others = others
         if mine is None:
             return None
-        peak = peaks[mine]
-        return Attention(peak.alpha, peak.cell, peak.point)
+        return peaks[mine]
 
     @staticmethod
     def _gave_up(other: TargetFilter, track: int, owner: dict[int, int], mine: int | None) -> bool:
@@ -166,7 +159,7 @@ class PeakTracks:
         return other.lost or (mine is not None and owner.get(mine) == track)
 
     @staticmethod
-    def _assigned(tracks: list[TargetFilter], peaks: list[Peak]) -> dict[int, int]:
+    def _assigned(tracks: list[TargetFilter], peaks: list[Attention]) -> dict[int, int]:
         """Each peak's track (peak index -> track index) by the least total negative
         log-likelihood (twice it, less a constant: the squared Mahalanobis distance plus ln det of
         the track's spread), only within each track's gate. The distance alone favours a track

@@ -64,6 +64,7 @@ from ease_agent.control.appearance import AppearanceConfig
 from ease_agent.control.controller import ControllerConfig, EaseController
 from ease_agent.control.head import HeadConfig
 from ease_agent.control.peak_tracks import PeakTracksConfig
+from ease_agent.control.target_depth import DepthConfig
 from ease_agent.control.target_filter import TargetFilterConfig
 from ease_agent.evaluation.episodes import ControllerPolicy, run_episodes
 from ease_agent.evaluation.intervals import t_interval
@@ -156,7 +157,20 @@ BEFORE_APPEARANCE = {name: {"appearance": None, **options}
 PEAKS: dict[str, dict[str, object]] = {
     "peaks": {"peak_tracks": PeakTracksConfig()},
     "peaks_claim_now": {"peak_tracks": PeakTracksConfig(claim_after=0)}}
-VARIANTS = BEFORE_APPEARANCE | APPEARANCES | FLOORS | GATES | TURNS | ROWS | LEARNING | WIDTHS | PEAKS
+#: The camera's depth beside its colour (`ControllerConfig.depth`), on the default measurement,
+#: track and colours: a focus at another distance than the target's refused and the PID on the
+#: depth's distance (`depth`), the focus the strongest cell at the target's distance
+#: (`depth_prefer`), the PID on the depth's distance alone with nothing refused
+#: (`depth_steer`, a tolerance no distance exceeds), the refusal alone (`depth_gate`), or the focus
+#: at the target's distance with the PID on the row's distance (`depth_prefer_row`).
+DEPTHS: dict[str, dict[str, object]] = {
+    "depth": {"depth": DepthConfig()},
+    "depth_prefer": {"depth": DepthConfig(mode="prefer")},
+    "depth_steer": {"depth": DepthConfig(tolerance_m=1000.0)},
+    "depth_gate": {"depth": DepthConfig(steer=False)},
+    "depth_prefer_row": {"depth": DepthConfig(mode="prefer", steer=False)}}
+VARIANTS = (BEFORE_APPEARANCE | APPEARANCES | FLOORS | GATES | TURNS | ROWS | LEARNING | WIDTHS | PEAKS
+            | DEPTHS)
 
 
 @functools.lru_cache(maxsize=1)
@@ -232,17 +246,32 @@ def family(variants: list[str]) -> str:
     groups = (("focus_tracks", TRACKS), ("focus_restart", RESTARTS), ("focus_head", HEADS),
               ("focus_appearance", APPEARANCES), ("focus_floor", FLOORS), ("focus_gate", GATES),
               ("focus_turn", TURNS), ("focus_rows", ROWS), ("focus_learning", LEARNING),
-              ("focus_widths", WIDTHS), ("focus_peaks", PEAKS))
+              ("focus_widths", WIDTHS), ("focus_peaks", PEAKS), ("focus_depth", DEPTHS))
     for name, group in groups:
         if set(variants) <= set(group):
             return name
     return "focus_measures"
 
 
+def seed_range(text: str) -> tuple[int, ...]:
+    """Seeds from "FIRST-LAST" (both included)."""
+    first, _, last = text.partition("-")
+    try:
+        seeds = tuple(range(int(first), int(last or first) + 1))
+    except ValueError:
+        raise SystemExit(f"--seeds takes FIRST-LAST, e.g. 1000-1019; got {text!r}") from None
+    if not seeds:
+        raise SystemExit(f"--seeds {text!r} names no seed")
+    return seeds
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="office")
     parser.add_argument("--variants", default=",".join(MEASURES), help=f"from {', '.join(VARIANTS)}")
+    parser.add_argument("--seeds", default=None,
+                        help="tuning seeds as FIRST-LAST (default 1000-1009; hard's sessions spread so "
+                             "widely that ten mis-ranked variants twice: screen on twenty)")
     parser.add_argument("--quick", action="store_true", help="one short session, nothing written")
     parser.add_argument("--headline", action="store_true", help="the headline table's seeds and scenarios")
     parser.add_argument("--workers", type=int, default=2, help="parallel sessions (--headline)")
@@ -260,7 +289,8 @@ def main() -> None:
         finish(f"{family(variants)}-headline{suffix}", record, quick=False)
         return
     torch.set_num_threads(1)
-    frames, seeds = (300, TUNING_SEEDS[:1]) if args.quick else (SESSION_STEPS, TUNING_SEEDS)
+    tuning = seed_range(args.seeds) if args.seeds else TUNING_SEEDS
+    frames, seeds = (300, tuning[:1]) if args.quick else (SESSION_STEPS, tuning)
     record: dict[str, object] = {"scenario": args.scenario, "seeds": list(seeds), "frames": frames}
     for name in variants:
         started = time.monotonic()
@@ -271,7 +301,8 @@ def main() -> None:
             traces = run_episodes(focus_policy(name), args.scenario, seeds, max_steps=frames)
         record[name] = {**summary(traces), "seconds": round(time.monotonic() - started)}
         print(name, record[name], flush=True)
-    finish(f"{family(variants)}-{args.scenario}", record, quick=args.quick)
+    suffix = "" if seeds == TUNING_SEEDS or args.quick else f"-seeds{seeds[0]}-{seeds[-1]}"
+    finish(f"{family(variants)}-{args.scenario}{suffix}", record, quick=args.quick)
 
 
 if __name__ == "__main__":

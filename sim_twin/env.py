@@ -26,7 +26,8 @@ class EaseTrackEnv(gym.Env):
 
     def __init__(self, scenario: str | scenarios.Scenario = "room", width: int = 224, height: int = 224,
                  render_mode: str | None = "rgb_array", primitives: tuple[Primitive, ...] = PRIMITIVES,
-                 max_steps: int = MAX_STEPS, observe: bool = True, **world_options: Any) -> None:
+                 max_steps: int = MAX_STEPS, observe: bool = True, depth: bool = False,
+                 **world_options: Any) -> None:
         # The scenario's name (what traces and reports carry); a Scenario object (from a file)
         # goes to the world as it is.
         self.scenario_spec = scenario
@@ -42,6 +43,10 @@ class EaseTrackEnv(gym.Env):
         # policy that acts on the truth alone (the physics and the truth are the same).
         self._blank = None if observe else np.zeros((height, width, 3), np.uint8)
         self._frame: np.ndarray | None = None
+        # depth=True: each step's info carries the frame's depth ("depth", H x W metres along the
+        # optical axis, the D435's aligned depth stream) from the same render.
+        self.depth = depth and observe
+        self._depth: np.ndarray | None = None
         self._steps = self._lost = 0
 
     def _info(self) -> dict[str, Any]:
@@ -51,7 +56,7 @@ class EaseTrackEnv(gym.Env):
                 "distance": truth.distance, "bearing": truth.bearing, "in_view": truth.in_view,
                 "box": truth.box, "action": truth.action.action.name, "action_index": truth.action.index,
                 "action_start": truth.action.start, "tracking_reward": truth.tracking_reward,
-                "bumper": self.world.bumper()}
+                "bumper": self.world.bumper(), **({"depth": self._depth} if self.depth else {})}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):  # type: ignore[override]
         """A new episode. Its world's seed is drawn from `seed`, unless `options` names it
@@ -96,7 +101,12 @@ class EaseTrackEnv(gym.Env):
 
     def _observe(self) -> np.ndarray:
         assert self.world is not None
-        return self.world.render() if self._blank is None else self._blank
+        if self._blank is not None:
+            return self._blank
+        if self.depth:
+            frame, self._depth = self.world.render_with_depth()
+            return frame
+        return self.world.render()
 
     def render(self) -> np.ndarray | None:
         return self._frame

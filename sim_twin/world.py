@@ -311,6 +311,20 @@ class TwinWorld:
             flags=p.ER_NO_SEGMENTATION_MASK, **self._light)
         return np.asarray(rgba, dtype=np.uint8).reshape(self.config.height, self.config.width, 4)[:, :, :3]
 
+    def render_with_depth(self) -> tuple[np.ndarray, np.ndarray]:
+        """The camera image and, from the same render, its depth: a H x W float32 image of each
+        pixel's distance along the optical axis in metres (the D435's depth stream, aligned to
+        colour; what nothing hits reads FAR)."""
+        view, projection = self._matrices()
+        _, _, rgba, buffer, _ = self.client.getCameraImage(
+            self.config.width, self.config.height, view, projection, renderer=p.ER_TINY_RENDERER,
+            flags=p.ER_NO_SEGMENTATION_MASK, **self._light)
+        shape = (self.config.height, self.config.width)
+        # pybullet's depth buffer is OpenGL's, non-linear in [0, 1]: back to metres.
+        buffer = np.asarray(buffer, dtype=np.float64).reshape(shape)
+        depth = FAR * NEAR / (FAR - (FAR - NEAR) * buffer)
+        return np.asarray(rgba, dtype=np.uint8).reshape(*shape, 4)[:, :, :3], depth.astype(np.float32)
+
     def render_labelled(self) -> tuple[np.ndarray, np.ndarray]:
         """The camera image and, from the same render, a H x W bool mask of the pixels that show a
         person (the target or a distractor): labels for pretraining an encoder in the twin."""

@@ -17,6 +17,7 @@ from ease_agent.control.dqn import QPolicy
 from ease_agent.control.head import HeadConfig, HeadController, column_after_pan
 from ease_agent.control.peak_tracks import PeakTracks, PeakTracksConfig
 from ease_agent.control.steering import EXPECTED_DISTANCE_M, PidConfig, Steering, bearing_of, distance_of
+from ease_agent.control.target_depth import DepthConfig, TargetDepth
 from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
 from ease_agent.perception.error_map import Attention, attention, without_bands
 from ease_agent.perception.pipeline import PerceptionResult
@@ -72,6 +73,11 @@ class ControllerConfig:
     #: claimed by their own track instead of dragging the target's. None: the view's strongest
     #: cell is the target's measurement, as before. Set, it takes the place of `focus_in_gate`.
     peak_tracks: PeakTracksConfig | None = None
+    #: Judge the focus by the camera's depth too, where frames come with it
+    #: (`control/target_depth.py`): a focus much nearer or farther than the target last was is
+    #: another person (or the wall), and the PID keeps the distance the depth says. None, or
+    #: frames without depth: the image alone, as before.
+    depth: DepthConfig | None = None
 
     def __post_init__(self) -> None:
         if self.steer not in ("policy", "focus"):
@@ -95,7 +101,8 @@ class ControllerConfig:
         gate = f"/gate{self.focus_in_gate:g}" if self.focus_in_gate is not None else ""
         turn = "/turn" if self.turn_compensation and self.head is None else ""
         peaks = f"/{self.peak_tracks.identity}" if self.peak_tracks is not None else ""
-        return f"{self.focus_measure}/{self.focus_smoothing:g}{restart}{appearance}{gate}{turn}{peaks}"
+        depth = f"/{self.depth.identity}" if self.depth is not None else ""
+        return f"{self.focus_measure}/{self.focus_smoothing:g}{restart}{appearance}{gate}{turn}{peaks}{depth}"
 
 
 def within_gate(error: torch.Tensor, target: TargetFilter, width: int, height: int, tau: float,
@@ -111,19 +118,37 @@ def within_gate(error: torch.Tensor, target: TargetFilter, width: int, height: i
     if not target.started or target.lost:
         return None
     rows, cols = error.shape
-    row, col = np.divmod(np.arange(rows * cols), cols)
-    centres = np.stack([(col + 0.5) * width / cols, (row + 0.5) * height / rows], axis=1)
-    distances = target.predicted_distances(centres)
+    distances = target.predicted_distances(_cell_centres(rows, cols, width, height))
     inside = distances <= target.config.gate
+    return focus_within(error, inside.reshape(rows, cols), width, height, tau,
+                        0.5 * prior_weight * distances)
+
+
+def _cell_centres(rows: int, cols: int, width: int, height: int) -> np.ndarray:
+    """The pixel centres (x, y) of a rows x cols grid's cells, row by row."""
+    row, col = np.divmod(np.arange(rows * cols), cols)
+    return np.stack([(col + 0.5) * width / cols, (row + 0.5) * height / rows], axis=1)
+
+
+def focus_within(error: torch.Tensor, inside: np.ndarray, width: int, height: int, tau: float,
+                 penalty: np.ndarray | None = None) -> Attention | None:
+    """The focus on `error` (a cell grid) taken among the cells `inside` marks (a bool grid of its
+    shape), or None when it marks none. A cell outside counts as erring no more than the
+    strongest inside, so alpha (and so whether the focus stands out) is still judged against the
+    whole view. Among the cells inside the focus is the one of the highest log alpha less
+    `penalty` (one value per cell, row by row; None: none)."""
+    rows, cols = error.shape
+    inside = inside.reshape(-1)
     if not inside.any():
         return None
     values = error.flatten().double().numpy()
     capped = np.where(inside, values, np.minimum(values, values[inside].max()))
     scaled = capped / (capped.mean() + 1e-12) / tau  # log alpha, but for a constant
-    index = int(np.argmax(np.where(inside, scaled - 0.5 * prior_weight * distances, -np.inf)))
+    score = scaled if penalty is None else scaled - penalty
+    index = int(np.argmax(np.where(inside, score, -np.inf)))
     alpha = torch.softmax(torch.from_numpy(scaled), dim=0).reshape(rows, cols).to(error.dtype)
-    return Attention(alpha, (int(row[index]), int(col[index])),
-                     (float(centres[index, 0]), float(centres[index, 1])))
+    row, col = divmod(index, cols)
+    return Attention(alpha, (row, col), ((col + 0.5) * width / cols, (row + 0.5) * height / rows))
 
 
 @dataclass(frozen=True)
@@ -153,6 +178,8 @@ class EaseController:
         self.head = HeadController(self.config.head) if self.config.head is not None else None
         self.appearance: AppearanceModel | None = None
         self.peaks: PeakTracks | None = None  # the other spots' tracks (`peak_tracks`)
+        self.depth = TargetDepth(self.config.depth, self.config.target_filter.dt) \
+            if self.config.depth is not None else None
         #: The base's turn for the coming frame the track was moved by (`turn_compensation`).
         self._compensated_turn = 0.0
 
@@ -171,12 +198,19 @@ class EaseController:
             self.appearance.reset()
         if self.peaks is not None:
             self.peaks.reset()
+        if self.depth is not None:
+            self.depth.reset()
 
-    def decide(self, image: np.ndarray, stamp_ns: int = 0, bumper: bool = False) -> Decision:
+    def decide(self, image: np.ndarray, stamp_ns: int = 0, bumper: bool = False,
+               depth: np.ndarray | None = None) -> Decision:
+        """One frame: `image` (H x W x 3 RGB) and, where the camera gives it, its aligned `depth`
+        (H x W, metres along the optical axis; used with `ControllerConfig.depth`)."""
         result = self.perception.step(image, stamp_ns)
         height, width = image.shape[:2]
         if self.target is None:
             self.target = TargetFilter(width, height, self.config.target_filter)
+        if self.depth is not None and result.cell_error is not None:
+            self.depth.see(depth, *result.cell_error.shape)
         if self.config.appearance is not None and result.cell_error is not None:
             if self.appearance is None:
                 self.appearance = AppearanceModel(*result.cell_error.shape, self.config.appearance)
@@ -185,6 +219,8 @@ class EaseController:
         colours = self.appearance
         if focus is not None and colours is not None and colours.refuses(focus.cell, self.target.lost):
             focus = None  # another person's colours: not the target however much it errs
+        if focus is not None and self.depth is not None and self.depth.refuses(focus.cell):
+            focus = None  # nearer or farther than the target was: a passer-by, or the wall
         if self.head is not None and not self.head.looking:
             # The head is jumping: what the error map attends now is the jump's. The frames'
             # average goes on taking these maps (it was dropped when the jump was decided), so
@@ -195,6 +231,8 @@ class EaseController:
         self.target.update(focus.point if focus else None, focus.alpha if focus else None)
         if focus is not None and self.appearance is not None and self.target.measured:
             self.appearance.learn(focus.cell)  # what the track took is the target's
+        if self.depth is not None:
+            self.depth.frame_ended(focus.cell if focus is not None and self.target.measured else None)
         if self.config.steer == "focus":
             self._held = self._towards_focus(width, height, bumper)
         elif self._frames % self.action_repeat == 0:
@@ -276,7 +314,7 @@ class EaseController:
         target's track among every peak's tracks (None when it has none this frame)."""
         c = self.config
         plain = (c.focus_measure == "raw" and c.focus_smoothing == 0.0 and c.appearance is None
-                 and c.focus_in_gate is None and c.peak_tracks is None)
+                 and c.focus_in_gate is None and c.peak_tracks is None and c.depth is None)
         if result.cell_error is None or plain:
             return result.attention
         error = without_bands(result.cell_error) if c.focus_measure == "bands" else result.cell_error
@@ -288,11 +326,21 @@ class EaseController:
         weights = self.appearance.weights() if self.appearance is not None else None
         if weights is not None:
             error = error * weights
+        objects = self.depth.objects() if self.depth is not None else None
+        if objects is not None and objects.any():
+            # The floor and the empty view are no person: their error (the floor's texture
+            # sliding as the base moves) is not a focus. Taken out after the average, so a
+            # person's error stays in the average while they cross a cell of floor.
+            error = error * torch.from_numpy(objects).to(error.dtype)
         tau = self.perception.config.tau
         if c.peak_tracks is not None and self.target is not None:
             if self.peaks is None:
                 self.peaks = PeakTracks(width, height, c.target_filter, c.peak_tracks)
             return self.peaks.target_focus(error, tau, self.target)
+        at_target = self.depth.at_target() if self.depth is not None and c.depth is not None \
+            and c.depth.mode == "prefer" else None
+        if at_target is not None and (preferred := focus_within(error, at_target, width, height, tau)):
+            return preferred
         if c.focus_in_gate is not None and self.target is not None:
             gated = within_gate(error, self.target, width, height, tau, c.focus_in_gate)
             if gated is not None:
@@ -308,6 +356,8 @@ class EaseController:
             return INDEX["stop"]
         x, y = self.target.point
         distance = distance_of(y, width, height) if self.config.focus_distance else EXPECTED_DISTANCE_M
+        if self.depth is not None and self.depth.config.steer and self.depth.distance is not None:
+            distance = self.depth.distance  # the depth's reading, where the row's is coarse
         bearing = self.head.base_bearing(x, width) if self.head is not None else bearing_of(x, width)
         return self.steering.steer(bearing, distance, bumper)
 

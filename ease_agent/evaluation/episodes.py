@@ -52,8 +52,14 @@ class ControllerPolicy:
         self.errors, self.keyframes, self.keyframe_jpegs = [], [], []
         self.pan = None
 
+    @property
+    def needs_depth(self) -> bool:
+        """Whether the controller judges its focus by depth (`ControllerConfig.depth`): then the
+        episodes render the camera's depth beside its colour."""
+        return self.controller.config.depth is not None
+
     def act(self, frame: np.ndarray, info: dict[str, Any]) -> int:
-        decision = self.controller.decide(frame, bumper=bool(info.get("bumper")))
+        decision = self.controller.decide(frame, bumper=bool(info.get("bumper")), depth=info.get("depth"))
         self.errors.append(decision.perception.error)
         self._keep(decision.perception.keyframe)
         self.pan = decision.pan
@@ -108,7 +114,7 @@ def run_episode(policy: Policy, env: EaseTrackEnv, seed: int) -> EpisodeTrace:
     policy.begin(frame, info)
     rewards: list[float] = []
     actions: list[int] = []
-    infos = [info]
+    infos = [_without_depth(info)]
     while True:
         action = policy.act(frame, info)
         if (pan := getattr(policy, "pan", None)) is not None:
@@ -116,7 +122,7 @@ def run_episode(policy: Policy, env: EaseTrackEnv, seed: int) -> EpisodeTrace:
         frame, reward, terminated, truncated, info = env.step(action)
         rewards.append(float(reward))
         actions.append(int(action))
-        infos.append(info)
+        infos.append(_without_depth(info))
         if terminated or truncated:
             break
     signals = policy if isinstance(policy, ControllerPolicy) else None
@@ -133,9 +139,15 @@ def run_episode(policy: Policy, env: EaseTrackEnv, seed: int) -> EpisodeTrace:
         keyframe_jpegs=list(signals.keyframe_jpegs) if signals else None)
 
 
+def _without_depth(info: dict[str, Any]) -> dict[str, Any]:
+    """A step's info as the trace keeps it: a depth image (200 kB a frame) is the policy's alone."""
+    return {key: value for key, value in info.items() if key != "depth"} if "depth" in info else info
+
+
 def run_episodes(policy: Policy, scenario: str | Scenario, seeds: Sequence[int],
                  **env_options: Any) -> list[EpisodeTrace]:
-    env = EaseTrackEnv(scenario, observe=getattr(policy, "needs_frames", True), **env_options)
+    env = EaseTrackEnv(scenario, observe=getattr(policy, "needs_frames", True),
+                       depth=getattr(policy, "needs_depth", False), **env_options)
     try:
         return [run_episode(policy, env, seed) for seed in seeds]
     finally:

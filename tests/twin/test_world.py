@@ -11,7 +11,9 @@ from gymnasium.utils.env_checker import check_env
 
 from robot_core.differential_drive import KOBUKI_WHEELS, DifferentialDrive
 from sim_twin import scenarios
+from sim_twin.env import EaseTrackEnv
 from sim_twin.people import Action, Script
+from sim_twin.task.primitives import INDEX
 from sim_twin.world import TwinWorld, WorldConfig
 
 
@@ -182,6 +184,43 @@ def test_crowded_scenarios_build_for_any_seed(name: str) -> None:
         left_out.append(twin.clutter_left_out)
         twin.close()
     assert max(left_out) <= 1  # at worst one piece does not fit, and the world still builds
+
+
+def test_the_depth_render_is_the_same_picture_and_reads_the_persons_distance() -> None:
+    twin = TwinWorld(WorldConfig(scenario="room", seed=5, random_textures=False))
+    try:
+        twin.step(1 / 30)
+        image, depth = twin.render_with_depth()
+        truth = twin.truth()
+        _, mask = twin.render_labelled()
+        assert np.array_equal(image, twin.render())  # the same picture the camera gives
+        assert depth.dtype == np.float32 and depth.shape == image.shape[:2]
+        # Along the optical axis, to the person's front: their centre's distance, less up to a
+        # body's half depth, times the cosine of their bearing.
+        person = float(np.median(depth[mask]))
+        expected = truth.distance * math.cos(truth.bearing)
+        assert expected - 0.35 < person < expected + 0.05
+        assert float(np.median(depth[~mask])) > person  # the room behind them is further
+        twin.client.resetBasePositionAndOrientation(twin.target.id, (0, 0, -10), (0, 0, 0, 1))
+        assert float(np.median(twin.render_with_depth()[1][mask])) > person + 0.5  # gone: what was behind
+    finally:
+        twin.close()
+
+
+def test_an_environment_with_depth_gives_each_steps_depth_in_its_info() -> None:
+    env = EaseTrackEnv("room", depth=True, max_steps=3)
+    plain = EaseTrackEnv("room", max_steps=3)
+    try:
+        frame, info = env.reset(seed=1)
+        assert info["depth"].shape == frame.shape[:2]
+        first = info["depth"]
+        frame, _, _, _, info = env.step(INDEX["turn_left"])
+        assert info["depth"].shape == frame.shape[:2] and not np.array_equal(info["depth"], first)
+        same, plain_info = plain.reset(seed=1)
+        assert "depth" not in plain_info and np.array_equal(same, env.reset(seed=1)[0])
+    finally:
+        env.close()
+        plain.close()
 
 
 def test_the_target_can_be_placed_turned_and_limited_to_some_actions() -> None:

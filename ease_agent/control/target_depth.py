@@ -1,0 +1,205 @@
+"""The tracked person's distance from the camera's depth stream (the LoCoBot's D435 gives colour
+and depth aligned, 30 fps): how far each cell of the error map's grid is, and a memory of how far
+the target was when the track last took a measurement.
+
+Why: in a crowd the error map's strongest cell is often another person, and two people dressed
+alike are one colour to the appearance model. A passer-by crossing between the robot and the
+target is nearer, often by half (docs/control.md, "The track's row slower than its column"); in
+depth that is metres, where in the image it was a row or two. So a focus whose cell is much
+nearer or farther than the target was is not the target's, however much it errs; and the memory
+outlives the image track's short `lost_after`, so a track restarted after an occlusion starts on
+something at the target's distance. The distance also replaces the focus row's coarse reading
+(`steering.distance_of`) for the PID. Nothing here reads a label: depth is the robot's own sensor.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import cv2
+import numpy as np
+from scipy.ndimage import minimum_filter
+
+from ease_agent.control.steering import focal_px
+from robot_core.description import D435_HEIGHT_M
+
+
+@dataclass(frozen=True)
+class DepthConfig:
+    #: A cell's distance is this percentile of its pixels' depths: its nearer surface, the
+    #: person's rather than the wall behind the arm that swings through it.
+    percentile: float = 5.0
+    #: A focus this much nearer or farther than the target was (m) is something else.
+    tolerance_m: float = 0.6
+    #: How fast the target's distance may change while it is not measured (m/s): the tolerance
+    #: grows by this for every frame the memory is not refreshed.
+    speed_mps: float = 1.5
+    #: The remembered distance is dropped after this long without a measurement (s): then any
+    #: focus may start the track again, as without depth.
+    forget_after_s: float = 3.0
+    #: Weight of each new measurement in the remembered distance (an exponential average: one
+    #: cell's percentile jumps when an arm leaves it).
+    learning_rate: float = 0.3
+    #: A focus is read as the nearest cell within this many cells of it (1: its 3 x 3): the error
+    #: map's peak is often beside the person, on the wall their motion uncovers (measured in the
+    #: twin's hard scene: a focus inside the person's box on a cell without a pixel of them).
+    reach_cells: int = 1
+    #: Measurements the memory takes before it judges anything: a track's first focus is often
+    #: on a wall (the view's strongest error before the person has moved), and a memory of the
+    #: wall's distance would refuse the person.
+    confirm_after: int = 10
+    #: "refuse": a focus of another distance is no measurement (the track coasts); "prefer": the
+    #: focus is the strongest cell at the target's distance, the cells of other distances
+    #: counting as erring no more than it (`controller.focus_within`).
+    mode: Literal["refuse", "prefer"] = "refuse"
+    #: The focus PID keeps the distance the depth says instead of the one the focus row says.
+    steer: bool = True
+    #: Depths at or below this (m) are no reading: the D435 gives 0 where it has none.
+    min_valid_m: float = 0.1
+    #: A pixel within this share of the floor's depth at its row (the level camera at
+    #: `camera_height_m` sees the floor at z = height x focal / rows below the centre) is the
+    #: floor; one at `far_m` or beyond shows nothing. Neither is a person: a cell is read from
+    #: its other pixels, and without enough of them (`object_share`) the focus is not taken there.
+    floor_tolerance: float = 0.08
+    camera_height_m: float = D435_HEIGHT_M
+    far_m: float = 20.0
+    object_share: float = 0.15
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.percentile <= 100.0:
+            raise ValueError(f"percentile is in [0, 100], got {self.percentile}")
+        if not self.tolerance_m > 0.0 or not self.speed_mps >= 0.0 or not self.forget_after_s > 0.0:
+            raise ValueError("tolerance_m and forget_after_s must be positive and speed_mps at least 0, "
+                             f"got {self.tolerance_m}, {self.forget_after_s}, {self.speed_mps}")
+        if not 0.0 < self.learning_rate <= 1.0:
+            raise ValueError(f"learning_rate is in (0, 1], got {self.learning_rate}")
+        if self.mode not in ("refuse", "prefer"):
+            raise ValueError(f"mode must be 'refuse' or 'prefer', got {self.mode!r}")
+
+    @property
+    def identity(self) -> str:
+        """What an evaluation record adds for this option ("depth/refuse/0.6")."""
+        steer = "" if self.steer else "/nosteer"
+        return f"depth/{self.mode}/{self.tolerance_m:g}{steer}"
+
+
+def floor_depth(height: int, width: int, camera_height_m: float = D435_HEIGHT_M) -> np.ndarray:
+    """The depth (along the optical axis, m) at which a level camera `camera_height_m` above a
+    flat floor sees the floor in each pixel row (inf at and above the horizon)."""
+    below = np.arange(height) + 0.5 - height / 2  # pixels below the image centre
+    with np.errstate(divide="ignore"):
+        return np.where(below > 0, camera_height_m * focal_px(width) / np.maximum(below, 1e-9), np.inf)
+
+
+def object_depths(depth: np.ndarray, config: DepthConfig | None = None) -> np.ndarray:
+    """`depth` (H x W, m along the optical axis) with what cannot be a person set to inf: no
+    reading (at or below `min_valid_m`, or not finite), the floor (within `floor_tolerance` of
+    `floor_depth`) and nothing (at `far_m` or beyond)."""
+    c = config or DepthConfig()
+    if depth.ndim != 2:
+        raise ValueError(f"a depth image is H x W, got shape {depth.shape}")
+    height, width = depth.shape
+    floor = floor_depth(height, width, c.camera_height_m)[:, None]
+    z = np.asarray(depth, dtype=np.float32)
+    with np.errstate(invalid="ignore"):
+        # At and above the horizon there is no floor (its depth is inf there).
+        off_floor = ~np.isfinite(floor) | (np.abs(z - floor) > c.floor_tolerance * floor)
+        keep = np.isfinite(z) & (z > c.min_valid_m) & (z < c.far_m) & off_floor
+    return np.where(keep, z, np.float32(np.inf))
+
+
+def cell_distances(depth: np.ndarray, rows: int, cols: int,
+                   config: DepthConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Each cell's horizontal distance from the camera and the share of its pixels that may be a
+    person (two rows x cols grids; the distance inf where the share is 0), from a depth image of
+    distances along the optical axis: the `percentile` depth of the cell's `object_depths`,
+    times the secant of its centre column's bearing (the camera is level)."""
+    c = config or DepthConfig()
+    z = object_depths(depth, c)
+    height, width = z.shape
+    # Nearest-neighbour onto a whole number of pixels per cell (a no-op at 224 px and 14 cells).
+    per_row, per_col = max(1, math.ceil(height / rows)), max(1, math.ceil(width / cols))
+    if z.shape != (rows * per_row, cols * per_col):
+        z = cv2.resize(z, (cols * per_col, rows * per_row), interpolation=cv2.INTER_NEAREST)
+    blocks = z.reshape(rows, per_row, cols, per_col).transpose(0, 2, 1, 3).reshape(rows, cols, -1)
+    counted = np.isfinite(blocks).sum(axis=-1)
+    # The percentile of the object pixels alone: sorted, they come first (the rest is inf), so
+    # it is an order statistic among the first `counted` (no interpolation: none are mixed).
+    index = (c.percentile / 100.0 * np.maximum(counted - 1, 0)).astype(int)
+    near = np.take_along_axis(np.sort(blocks, axis=-1), index[..., None], axis=-1)[..., 0]
+    share = counted / blocks.shape[-1]
+    centres = (np.arange(cols) + 0.5) * width / cols
+    secant = np.sqrt(1.0 + ((centres - width / 2) / focal_px(width)) ** 2)
+    return near * secant[None, :], share
+
+
+class TargetDepth:
+    """The target's remembered distance, and which cells are at it."""
+
+    def __init__(self, config: DepthConfig | None = None, dt: float = 1.0 / 30) -> None:
+        self.config = config or DepthConfig()
+        self.dt = dt
+        self.distances: np.ndarray | None = None  # this frame's cells (`see`)
+        self.share: np.ndarray | None = None  # and how much of each may be a person
+        self.distance: float | None = None  # the target's, while remembered
+        self.unmeasured = 0  # frames since the memory was last refreshed
+        self.refused = 0  # foci refused for their distance (a count for the logs)
+        self.learnt = 0  # measurements in the memory since it was last started
+
+    def reset(self) -> None:
+        self.distances = self.share = self.distance = None
+        self.unmeasured = self.refused = self.learnt = 0
+
+    def see(self, depth: np.ndarray | None, rows: int, cols: int) -> None:
+        """This frame's depth (None: none came with it, and nothing is judged by depth)."""
+        if depth is None:
+            self.distances = self.share = None
+            return
+        distances, self.share = cell_distances(depth, rows, cols, self.config)
+        reach = 2 * self.config.reach_cells + 1
+        self.distances = minimum_filter(distances, size=reach, mode="constant", cval=np.inf) \
+            if reach > 1 else distances
+
+    def objects(self) -> np.ndarray | None:
+        """Which cells hold enough of something that may be a person (not the floor, not
+        nothing) to be focused on: a rows x cols bool grid, None without depth this frame."""
+        return None if self.share is None else self.share >= self.config.object_share
+
+    @property
+    def tolerance(self) -> float:
+        """How far (m) from the remembered distance a cell may be and still be the target's."""
+        return self.config.tolerance_m + self.config.speed_mps * self.unmeasured * self.dt
+
+    def at_target(self) -> np.ndarray | None:
+        """Which cells are at the target's distance (a rows x cols bool grid; a cell without a
+        reading counts as at it: no evidence against); None when there is nothing to judge by."""
+        if self.distances is None or self.distance is None or self.learnt < self.config.confirm_after:
+            return None
+        unknown = ~np.isfinite(self.distances)
+        return unknown | (np.abs(self.distances - self.distance) <= self.tolerance)
+
+    def refuses(self, cell: tuple[int, int]) -> bool:
+        """A focus on `cell` is not the target's: its distance is not the remembered one."""
+        at = self.at_target()
+        refused = at is not None and not bool(at[cell])
+        self.refused += refused
+        return refused
+
+    def frame_ended(self, measured_cell: tuple[int, int] | None) -> None:
+        """The frame's track took a measurement at `measured_cell` (None: it took none): learn the
+        target's distance there, or let the memory age and, after `forget_after_s`, drop it."""
+        reading = None
+        if measured_cell is not None and self.distances is not None:
+            value = float(self.distances[measured_cell])
+            reading = value if math.isfinite(value) else None
+        if reading is None:
+            self.unmeasured += 1
+            if self.unmeasured * self.dt >= self.config.forget_after_s:
+                self.distance, self.learnt = None, 0
+            return
+        rate = self.config.learning_rate
+        self.distance = reading if self.distance is None else (1 - rate) * self.distance + rate * reading
+        self.unmeasured = 0
+        self.learnt += 1

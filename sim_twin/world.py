@@ -303,41 +303,42 @@ class TwinWorld:
         projection = self.client.computeProjectionMatrixFOV(vfov, aspect, NEAR, FAR)
         return view, projection
 
+    def _capture(self, segmentation: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """One TinyRenderer call: the H x W x 3 RGB image, pybullet's raw H x W depth buffer and,
+        if asked (it costs the renderer a pass), the H x W segmentation buffer."""
+        view, projection = self._matrices()
+        shape = (self.config.height, self.config.width)
+        flags = {} if segmentation else {"flags": p.ER_NO_SEGMENTATION_MASK}  # pybullet's default: the mask
+        _, _, rgba, buffer, mask = self.client.getCameraImage(
+            self.config.width, self.config.height, view, projection, renderer=p.ER_TINY_RENDERER,
+            **flags, **self._light)
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(*shape, 4)[:, :, :3]
+        labels = np.asarray(mask).reshape(shape) if segmentation else None
+        return rgb, np.asarray(buffer).reshape(shape), labels
+
     def render(self) -> np.ndarray:
         """The camera image, H x W x 3 RGB."""
-        view, projection = self._matrices()
-        _, _, rgba, _, _ = self.client.getCameraImage(
-            self.config.width, self.config.height, view, projection, renderer=p.ER_TINY_RENDERER,
-            flags=p.ER_NO_SEGMENTATION_MASK, **self._light)
-        return np.asarray(rgba, dtype=np.uint8).reshape(self.config.height, self.config.width, 4)[:, :, :3]
+        return self._capture()[0]
 
     def render_with_depth(self) -> tuple[np.ndarray, np.ndarray]:
         """The camera image and, from the same render, its depth: a H x W float32 image of each
         pixel's distance along the optical axis in metres (the D435's depth stream, aligned to
         colour; what nothing hits reads FAR)."""
-        view, projection = self._matrices()
-        _, _, rgba, buffer, _ = self.client.getCameraImage(
-            self.config.width, self.config.height, view, projection, renderer=p.ER_TINY_RENDERER,
-            flags=p.ER_NO_SEGMENTATION_MASK, **self._light)
-        shape = (self.config.height, self.config.width)
+        rgb, buffer, _ = self._capture()
         # pybullet's depth buffer is OpenGL's, non-linear in [0, 1]: back to metres.
-        buffer = np.asarray(buffer, dtype=np.float64).reshape(shape)
-        depth = FAR * NEAR / (FAR - (FAR - NEAR) * buffer)
-        return np.asarray(rgba, dtype=np.uint8).reshape(*shape, 4)[:, :, :3], depth.astype(np.float32)
+        depth = FAR * NEAR / (FAR - (FAR - NEAR) * buffer.astype(np.float64))
+        return rgb, depth.astype(np.float32)
 
     def render_labelled(self) -> tuple[np.ndarray, np.ndarray]:
         """The camera image and, from the same render, a H x W bool mask of the pixels that show a
         person (the target or a distractor): labels for pretraining an encoder in the twin."""
-        view, projection = self._matrices()
-        _, _, rgba, _, segmentation = self.client.getCameraImage(
-            self.config.width, self.config.height, view, projection, renderer=p.ER_TINY_RENDERER,
-            **self._light)
-        shape = (self.config.height, self.config.width)
+        rgb, _, segmentation = self._capture(segmentation=True)
+        assert segmentation is not None
         people = [person.id for person in (self.target, *self.distractors)]
         # The mask holds body id + (link index + 1) << 24; the low 24 bits are the body.
-        bodies = np.asarray(segmentation, dtype=np.int64).reshape(shape) & ((1 << 24) - 1)
-        mask = np.isin(bodies, people) & (np.asarray(segmentation).reshape(shape) >= 0)
-        return np.asarray(rgba, dtype=np.uint8).reshape(*shape, 4)[:, :, :3], mask
+        bodies = segmentation.astype(np.int64) & ((1 << 24) - 1)
+        mask = np.isin(bodies, people) & (segmentation >= 0)
+        return rgb, mask
 
     def _project_box(self, low, high) -> tuple[float, float, float, float] | None:  # type: ignore[no-untyped-def]
         view, projection = self._matrices()

@@ -19,7 +19,7 @@ from ease_agent.control.peak_tracks import PeakTracks, PeakTracksConfig
 from ease_agent.control.steering import EXPECTED_DISTANCE_M, PidConfig, Steering, bearing_of, distance_of
 from ease_agent.control.target_depth import DepthConfig, TargetDepth
 from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
-from ease_agent.perception.error_map import Attention, attention, without_bands
+from ease_agent.perception.error_map import Attention, attention, cell_centre, without_bands
 from ease_agent.perception.pipeline import PerceptionResult
 from sim_twin.task.primitives import INDEX, Primitive
 
@@ -126,8 +126,8 @@ def within_gate(error: torch.Tensor, target: TargetFilter, width: int, height: i
 
 def _cell_centres(rows: int, cols: int, width: int, height: int) -> np.ndarray:
     """The pixel centres (x, y) of a rows x cols grid's cells, row by row."""
-    row, col = np.divmod(np.arange(rows * cols), cols)
-    return np.stack([(col + 0.5) * width / cols, (row + 0.5) * height / rows], axis=1)
+    return np.array([cell_centre(row, col, rows, cols, width, height)
+                     for row in range(rows) for col in range(cols)])
 
 
 def focus_within(error: torch.Tensor, inside: np.ndarray, width: int, height: int, tau: float,
@@ -148,7 +148,7 @@ def focus_within(error: torch.Tensor, inside: np.ndarray, width: int, height: in
     index = int(np.argmax(np.where(inside, score, -np.inf)))
     alpha = torch.softmax(torch.from_numpy(scaled), dim=0).reshape(rows, cols).to(error.dtype)
     row, col = divmod(index, cols)
-    return Attention(alpha, (row, col), ((col + 0.5) * width / cols, (row + 0.5) * height / rows))
+    return Attention(alpha, (row, col), cell_centre(row, col, rows, cols, width, height))
 
 
 @dataclass(frozen=True)

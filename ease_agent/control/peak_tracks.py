@@ -32,7 +32,7 @@ import torch.nn.functional as F
 from scipy.optimize import linear_sum_assignment
 
 from ease_agent.control.target_filter import TargetFilter, TargetFilterConfig
-from ease_agent.perception.error_map import Attention, attention
+from ease_agent.perception.error_map import Attention, attention, cell_centre
 
 #: A cost for an assignment outside a gate: never taken (the pairs above the gate are dropped).
 _OUTSIDE = 1e9
@@ -89,7 +89,7 @@ def peaks_of(error: torch.Tensor, width: int, height: int, tau: float,
         alpha = attention(torch.minimum(error, error[r, c]), width, height, tau).alpha
         if float(alpha[r, c]) * alpha.numel() < config.peak_ratio:
             break  # a weaker one stands out less still (more cells reach its value)
-        peaks.append(Attention(alpha, (r, c), ((c + 0.5) * width / cols, (r + 0.5) * height / rows)))
+        peaks.append(Attention(alpha, (r, c), cell_centre(r, c, rows, cols, width, height)))
         if len(peaks) == config.most_peaks:
             break
     return peaks

@@ -22,6 +22,12 @@ class Attention:
     point: tuple[float, float]  # u_t in image pixels (x, y), the cell's centre
 
 
+def cell_centre(row: int, col: int, rows: int, cols: int, width: int, height: int) -> tuple[float, float]:
+    """Where cell (row, col) of a rows x cols grid over a width x height image lies: its centre in
+    pixels (x, y)."""
+    return (col + 0.5) * width / cols, (row + 0.5) * height / rows
+
+
 def attention(cell_error: torch.Tensor, width: int, height: int, tau: float = DEFAULT_TAU) -> Attention:
     if tau <= 0:
         raise ValueError(f"tau must be positive, got {tau}")
@@ -30,7 +36,7 @@ def attention(cell_error: torch.Tensor, width: int, height: int, tau: float = DE
     alpha = torch.softmax(scaled.flatten(), dim=0).reshape(rows, cols)
     index = int(torch.argmax(alpha))
     row, col = divmod(index, cols)
-    return Attention(alpha, (row, col), ((col + 0.5) * width / cols, (row + 0.5) * height / rows))
+    return Attention(alpha, (row, col), cell_centre(row, col, rows, cols, width, height))
 
 
 def without_bands(cell_error: torch.Tensor) -> torch.Tensor:

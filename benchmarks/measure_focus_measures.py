@@ -61,7 +61,7 @@ from tqdm import tqdm
 from ease_agent import checkpoint
 from ease_agent.checkpoint import AgentModel
 from ease_agent.control.appearance import AppearanceConfig
-from ease_agent.control.controller import ControllerConfig, EaseController
+from ease_agent.control.controller import EaseController
 from ease_agent.control.head import HeadConfig
 from ease_agent.control.peak_tracks import PeakTracksConfig
 from ease_agent.control.target_depth import DepthConfig
@@ -158,19 +158,26 @@ PEAKS: dict[str, dict[str, object]] = {
     "peaks": {"peak_tracks": PeakTracksConfig()},
     "peaks_claim_now": {"peak_tracks": PeakTracksConfig(claim_after=0)}}
 #: The camera's depth beside its colour (`ControllerConfig.depth`), on the default measurement,
-#: track and colours: a focus at another distance than the target's refused and the PID on the
-#: depth's distance (`depth`), the focus the strongest cell at the target's distance
-#: (`depth_prefer`), the PID on the depth's distance alone with nothing refused
-#: (`depth_steer`, a tolerance no distance exceeds), the refusal alone (`depth_gate`), or the focus
-#: at the target's distance with the PID on the row's distance (`depth_prefer_row`).
+#: track and colours: none, the image alone (`no_depth`, the default before); a focus at another
+#: distance than the target's refused and the PID on the depth's distance (`depth`), the focus the
+#: strongest cell at the target's distance (`depth_prefer`), the PID on the depth's distance alone
+#: with nothing refused (`depth_steer`, the default since; first measured as mode "refuse" with a
+#: tolerance no distance exceeds, which takes the same decisions), the refusal alone
+#: (`depth_gate`), or the focus at the target's distance with the PID on the row's distance
+#: (`depth_prefer_row`).
 DEPTHS: dict[str, dict[str, object]] = {
-    "depth": {"depth": DepthConfig()},
+    "no_depth": {"depth": None},
+    "depth": {"depth": DepthConfig(mode="refuse")},
     "depth_prefer": {"depth": DepthConfig(mode="prefer")},
-    "depth_steer": {"depth": DepthConfig(tolerance_m=1000.0)},
-    "depth_gate": {"depth": DepthConfig(steer=False)},
+    "depth_steer": {"depth": DepthConfig()},
+    "depth_gate": {"depth": DepthConfig(mode="refuse", steer=False)},
     "depth_prefer_row": {"depth": DepthConfig(mode="prefer", steer=False)}}
-VARIANTS = (BEFORE_APPEARANCE | APPEARANCES | FLOORS | GATES | TURNS | ROWS | LEARNING | WIDTHS | PEAKS
-            | DEPTHS)
+#: Every variant but the `DEPTHS` was measured before the camera's depth (the default since):
+#: they run without it, as they were recorded.
+BEFORE_DEPTH = {name: {"depth": None, **options}
+                for name, options in (BEFORE_APPEARANCE | APPEARANCES | FLOORS | GATES | TURNS | ROWS
+                                      | LEARNING | WIDTHS | PEAKS).items()}
+VARIANTS = BEFORE_DEPTH | DEPTHS
 
 
 @functools.lru_cache(maxsize=1)
@@ -183,7 +190,7 @@ def shipped_model() -> AgentModel:
 def focus_policy(variant: str) -> ControllerPolicy:
     """The focus-steered policy of `variant`; a `LEARNING` one on a fresh copy of the shipped
     checkpoint whose predictor learns (so call it once per session)."""
-    config = ControllerConfig(steer="focus", **VARIANTS[variant])  # type: ignore[arg-type]
+    config = replace(focus_controller(), **VARIANTS[variant])  # type: ignore[arg-type]
     model = shipped_model() if variant not in LEARNING else \
         checkpoint.load(checkpoint_of("ease_focus_pid"), learn=True, threads=1, backend="onnxruntime")
     return ControllerPolicy(f"ease_focus_pid ({variant})", EaseController(model, config))

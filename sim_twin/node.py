@@ -1,13 +1,14 @@
 """The twin node (`ease twin`): the digital twin on the bus, with exactly the drivers' topics.
 
-Camera frames at 30 fps (and ground truth with each), odometry and base sensors at 50 Hz (bumpers
-from contacts, cliffs from rays), joint states at 100 Hz, status at 1 Hz. Velocity commands go
-through the same `BaseSafety` as on the robot (watchdog, limits, interlocks, e-stop); joint and
-pan/tilt commands through the same limit check as the arm driver. Real time by default (it says
-when rendering falls behind and publishes the rate it achieves); `lockstep` advances one frame
-only after a velocity command, so results do not depend on the machine's speed. In device mode
-(`sim_twin.devices`) the twin backs the emulated firmware instead and the real drivers publish
-the base and arm topics; the twin still publishes the camera and the ground truth.
+Camera frames at 30 fps (each with its depth, as the D435 aligns them, and the ground truth),
+odometry and base sensors at 50 Hz (bumpers from contacts, cliffs from rays), joint states at
+100 Hz, status at 1 Hz. Velocity commands go through the same `BaseSafety` as on the robot
+(watchdog, limits, interlocks, e-stop); joint and pan/tilt commands through the same limit check
+as the arm driver. Real time by default (it says when rendering falls behind and publishes the
+rate it achieves); `lockstep` advances one frame only after a velocity command, so results do not
+depend on the machine's speed. In device mode (`sim_twin.devices`) the twin backs the emulated
+firmware instead and the real drivers publish the base and arm topics; the twin still publishes
+the camera and the ground truth.
 """
 
 from __future__ import annotations
@@ -88,6 +89,7 @@ class TwinNode:
         self.odometry = DifferentialDrive(KOBUKI_WHEELS)
         out = node.publisher
         self._camera, self._truth = out(Topic.CAMERA_COLOR), out(Topic.SIM_GROUND_TRUTH)
+        self._depth = out(Topic.CAMERA_DEPTH)
         self._odometry, self._sensors = out(Topic.BASE_ODOMETRY), out(Topic.BASE_SENSORS)
         self._joints = out(Topic.ARM_JOINT_STATES)
         # Status once a simulated second, each through the drivers' own status publisher.
@@ -151,11 +153,14 @@ class TwinNode:
         self.world.robot.drive(out.linear, out.angular)
 
     def _publish_frame(self) -> None:
-        image = self.world.render()
+        image, depth = self.world.render_with_depth()
         # Like a camera driver, stamp the frame with the wall clock when it was captured (lock-step
         # runs keep simulated time, which is what their consumers compare).
         stamp_ns = self._stamp().stamp_ns if self.config.lockstep else time.time_ns()
         header = Header(stamp_ns=stamp_ns, seq=self.frames)
+        # The depth first, with the colour frame's header, as the D435 aligns them: an agent
+        # woken by the colour frame then finds its depth already there.
+        self._depth.publish(RawImage.from_depth(depth, header=header), keep_header=True)
         self._camera.publish(RawImage.from_array(image, header=header), keep_header=True)
         truth = self.world.truth()
         self._truth.publish(GroundTruth(

@@ -6,7 +6,7 @@ angle that keeps the focus centred."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -73,11 +73,20 @@ class ControllerConfig:
     #: claimed by their own track instead of dragging the target's. None: the view's strongest
     #: cell is the target's measurement, as before. Set, it takes the place of `focus_in_gate`.
     peak_tracks: PeakTracksConfig | None = None
-    #: Judge the focus by the camera's depth too, where frames come with it
-    #: (`control/target_depth.py`): a focus much nearer or farther than the target last was is
-    #: another person (or the wall), and the PID keeps the distance the depth says. None, or
-    #: frames without depth: the image alone, as before.
+    #: Use the camera's depth, where frames come with it (`control/target_depth.py`): the PID
+    #: keeps the distance the depth says, the focus is kept off the floor and the empty view,
+    #: and (in its modes "refuse" and "prefer") a focus much nearer or farther than the target
+    #: last was is taken for another person. None, or frames without depth: the image alone.
+    #: The focus steering as shipped has it (`focus_steering`); the learned policy does not.
     depth: DepthConfig | None = None
+
+    @classmethod
+    def focus_steering(cls, **options: Any) -> ControllerConfig:
+        """The focus steering as shipped, with `options` changed: what `ease agent` and `ease
+        sim` run by default and the evaluation's `ease_focus_pid` (the PID on u_t, with the
+        camera's depth: +67 AR over the image alone on the headline's 100 sessions, paired,
+        docs/control.md "The camera's depth")."""
+        return cls(**{"steer": "focus", "depth": DepthConfig(), **options})
 
     def __post_init__(self) -> None:
         if self.steer not in ("policy", "focus"):

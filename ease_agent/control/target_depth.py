@@ -15,7 +15,7 @@ something at the target's distance. The distance also replaces the focus row's c
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Literal
 
 import cv2
@@ -50,10 +50,13 @@ class DepthConfig:
     #: on a wall (the view's strongest error before the person has moved), and a memory of the
     #: wall's distance would refuse the person.
     confirm_after: int = 10
-    #: "refuse": a focus of another distance is no measurement (the track coasts); "prefer": the
-    #: focus is the strongest cell at the target's distance, the cells of other distances
-    #: counting as erring no more than it (`controller.focus_within`).
-    mode: Literal["refuse", "prefer"] = "refuse"
+    #: What the target's distance judges. "steer" (the default): nothing, every focus is taken
+    #: as without depth and the depth only steers (`steer`) and keeps the focus off the floor
+    #: and the empty view (measured best on the headline's 100 sessions: docs/control.md, "The
+    #: camera's depth"). "refuse": a focus of another distance is no measurement (the track
+    #: coasts). "prefer": the focus is the strongest cell at the target's distance, the cells of
+    #: other distances counting as erring no more than it (`controller.focus_within`).
+    mode: Literal["steer", "refuse", "prefer"] = "steer"
     #: The focus PID keeps the distance the depth says instead of the one the focus row says.
     steer: bool = True
     #: Depths at or below this (m) are no reading: the D435 gives 0 where it has none.
@@ -75,14 +78,20 @@ class DepthConfig:
                              f"got {self.tolerance_m}, {self.forget_after_s}, {self.speed_mps}")
         if not 0.0 < self.learning_rate <= 1.0:
             raise ValueError(f"learning_rate is in (0, 1], got {self.learning_rate}")
-        if self.mode not in ("refuse", "prefer"):
-            raise ValueError(f"mode must be 'refuse' or 'prefer', got {self.mode!r}")
+        if self.mode not in ("steer", "refuse", "prefer"):
+            raise ValueError(f"mode must be 'steer', 'refuse' or 'prefer', got {self.mode!r}")
 
     @property
     def identity(self) -> str:
-        """What an evaluation record adds for this option ("depth/refuse/0.6")."""
+        """What an evaluation record adds for this option ("depth/steer", "depth/refuse/0.6"):
+        the mode, the tolerance where the mode judges by it, and each other field that is not
+        its default (so two records differing in any of them are not taken for the same)."""
+        tolerance = "" if self.mode == "steer" else f"/{self.tolerance_m:g}"
         steer = "" if self.steer else "/nosteer"
-        return f"depth/{self.mode}/{self.tolerance_m:g}{steer}"
+        others = "".join(f"/{f.name}={getattr(self, f.name):g}" for f in fields(self)
+                         if f.name not in ("mode", "tolerance_m", "steer")
+                         and getattr(self, f.name) != f.default)
+        return f"depth/{self.mode}{tolerance}{steer}{others}"
 
 
 def floor_depth(height: int, width: int, camera_height_m: float = D435_HEIGHT_M) -> np.ndarray:
@@ -181,7 +190,10 @@ class TargetDepth:
         return unknown | (np.abs(self.distances - self.distance) <= self.tolerance)
 
     def refuses(self, cell: tuple[int, int]) -> bool:
-        """A focus on `cell` is not the target's: its distance is not the remembered one."""
+        """A focus on `cell` is not the target's: its distance is not the remembered one (never
+        in mode "steer")."""
+        if self.config.mode == "steer":
+            return False
         at = self.at_target()
         refused = at is not None and not bool(at[cell])
         self.refused += refused

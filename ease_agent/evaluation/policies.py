@@ -50,7 +50,7 @@ def focus_controller() -> ControllerConfig:
     """The controller the focus-steered policy runs: `ease agent`'s default focus steering."""
     from ease_agent.control.controller import ControllerConfig
 
-    return ControllerConfig(steer="focus")
+    return ControllerConfig.focus_steering()
 
 
 def policy_model(name: str, checkpoints: dict[str, Path] | None = None) -> str | None:

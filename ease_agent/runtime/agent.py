@@ -1,11 +1,12 @@
 """The EASE agent on the bus: one loop, one camera frame at a time, the newest only.
 
-Per frame: the controller (perception, the Kalman target filter, the LSTM-QVal policy and the
-search when the target is lost), the command filter, then the velocity command is published (high
-priority) before anything else. Events and keyframes follow on the bus; the Rerun log and any
-online learning are handed to worker threads and never delay a command. When no frame comes
-the loop still ticks at the frame rate, so the command filter can command a stop (stale frames),
-and the status says why the agent is holding. On shutdown it publishes a stop, then leaves.
+Per frame: the controller (perception, the Kalman target filter, the LSTM-QVal policy or the
+focus PID, the frame's depth where the camera gives it, and the search when the target is lost),
+the command filter, then the velocity command is published (high priority) before anything else.
+Events and keyframes follow on the bus; the Rerun log and any online learning are handed to
+worker threads and never delay a command. When no frame comes the loop still ticks at the frame
+rate, so the command filter can command a stop (stale frames), and the status says why the agent
+is holding. On shutdown it publishes a stop, then leaves.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from ease_agent.control.controller import ControllerConfig, Decision, EaseContro
 from ease_agent.perception.publishing import PerceptionPublisher
 from ease_agent.review.sample import ReviewSample
 from ease_agent.runtime.adaptation import OnlineAdaptation
+from ease_agent.runtime.depth_frames import DepthFrames
 from ease_agent.runtime.frames import SequenceCounter, UnusableFrame, frame_to_rgb
 from ease_agent.runtime.offpath import OffPathWorker
 from ease_agent.shipped import DEFAULT_CHECKPOINT
@@ -88,6 +90,9 @@ class EaseAgent:
         self.inputs = FilterInputs()
         self.counters = AgentCounters()
         self.frames = node.subscribe(Topic.CAMERA_COLOR, newest_only=True)
+        # Each frame's depth, where the controller uses it and the camera gives it.
+        self.depths = (DepthFrames(node.subscribe(Topic.CAMERA_DEPTH, capacity=8))
+                       if config.controller.depth is not None else None)
         self.sensors = node.subscribe(Topic.BASE_SENSORS, newest_only=True)
         self.estop = EstopIntake(node, EstopLatch())
         self.nodes = node.watch_nodes()
@@ -149,7 +154,8 @@ class EaseAgent:
             self._command(0.0, 0.0, now)  # no usable frame is no frame: the filter times it out
             return
         bumped = self.inputs.sensors is not None and self.inputs.sensors.bumper.any
-        decision = self.controller.decide(image, frame.header.stamp_ns, bumper=bumped)
+        depth = self.depths.for_frame(frame) if self.depths is not None else None
+        decision = self.controller.decide(image, frame.header.stamp_ns, bumper=bumped, depth=depth)
         self.counters.searches += decision.searching
         self.inputs.last_frame_at = now
         self.action = decision.primitive.name
@@ -197,9 +203,14 @@ class EaseAgent:
         interventions = dict(self.command_filter.interventions)
         if self.counters.searches:
             interventions["search_when_lost"] = self.counters.searches
+        depths = self.depths.counters if self.depths is not None else None
         for name, count in (("frames_refused", self.counters.refused),
                             ("sequence_restarts", self.counters.sequence.restarts),
-                            ("step_errors", self.counters.step_errors)):
+                            ("step_errors", self.counters.step_errors),
+                            # Frames that went without depth, though the controller uses it: a
+                            # camera without depth counts every frame here.
+                            ("frames_without_depth", depths.unpaired if depths else 0),
+                            ("depth_frames_refused", depths.refused if depths else 0)):
             if count:
                 interventions[name] = count
         if self.rerun is not None and self.rerun.dropped:

@@ -58,8 +58,11 @@ def run(args: argparse.Namespace, bus: BusOptions) -> int:
     if args.stale_frame_s is not None and args.stale_frame_s <= 0:
         raise UsageError("--stale-frame-s must be positive")
     check_head_option(args)
-    controller = ControllerConfig(search_when_lost=args.search, steer=args.steer,
-                                  head=HeadConfig() if args.head else None)
+    # The focus steering as shipped (with the camera's depth where frames come with it), or the
+    # learned policy.
+    steering = ControllerConfig.focus_steering if args.steer == "focus" else ControllerConfig
+    controller = steering(search_when_lost=args.search, steer=args.steer,
+                          head=HeadConfig() if args.head else None)
     config = AgentConfig(checkpoint=args.checkpoint, rerun=args.rerun, privacy=not args.no_privacy,
                          learn_online=args.learn_online, controller=controller,
                          command_filter=CommandFilterConfig(**given_fields(args, COMMAND_FILTER_OPTIONS)),

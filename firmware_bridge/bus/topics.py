@@ -43,6 +43,7 @@ class Topic(enum.StrEnum):
 
     CAMERA_COLOR = "camera/color"
     CAMERA_COLOR_JPEG = "camera/color_jpeg"
+    CAMERA_DEPTH = "camera/depth"
     CAMERA_STATUS = "camera/status"
     BASE_CMD_VEL = "base/cmd_vel"
     BASE_ODOMETRY = "base/odometry"
@@ -148,6 +149,9 @@ REGISTRY: tuple[TopicSpec, ...] = (
               "Colour frames, uncompressed (foxglove.RawImage, rgb8)."),
     TopicSpec(Topic.CAMERA_COLOR_JPEG, CompressedImage, _CAMERA, Role.CAMERA, CAMERA_FPS,
               "Colour frames as JPEG (foxglove.CompressedImage), for recording and remote viewing."),
+    TopicSpec(Topic.CAMERA_DEPTH, RawImage, _CAMERA, Role.CAMERA, CAMERA_FPS,
+              "Depth aligned to the colour frames (foxglove.RawImage, 16UC1 millimetres, 0 for no "
+              "reading), each with its colour frame's stamp and seq; from cameras that have it."),
     TopicSpec(Topic.CAMERA_STATUS, DriverStatus, _INFO, Role.CAMERA, 1.0,
               "Camera driver health: measured frame rate, reconnects, faults."),
     TopicSpec(Topic.BASE_CMD_VEL, VelocityCommand, _COMMAND, Role.AGENT, CAMERA_FPS,

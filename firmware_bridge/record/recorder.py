@@ -16,8 +16,9 @@ from firmware_bridge.bus.node import Node, TopicSubscription
 from firmware_bridge.bus.topics import Topic, all_specs
 from firmware_bridge.record.mcap_file import McapFile
 
-#: The camera's raw frames: what privacy mode keeps out of a recording.
-PRIVATE_TOPICS = frozenset({Topic.CAMERA_COLOR, Topic.CAMERA_COLOR_JPEG})
+#: The camera's raw frames: what privacy mode keeps out of a recording (depth too: it shows a
+#: person's shape and face as relief).
+PRIVATE_TOPICS = frozenset({Topic.CAMERA_COLOR, Topic.CAMERA_COLOR_JPEG, Topic.CAMERA_DEPTH})
 #: Room for bursts: a subscription drops its oldest sample beyond this (and the drop is counted).
 QUEUE = 4096
 

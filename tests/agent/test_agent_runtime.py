@@ -47,6 +47,10 @@ def test_the_agent_drives_from_frames_and_stops_when_they_stop(spawn, profile, s
             agent.stderr_text()[-2000:]
         running = processed[-1]
         assert running.state == AgentState.RUNNING and running.frames_in >= running.frames_processed
+        # The twin's frames come with their depth, which the focus steering takes (a frame whose
+        # depth was late goes on without it, counted).
+        assert "depth_frames_refused" not in running.interventions, running
+        assert running.interventions.get("frames_without_depth", 0) <= running.frames_processed // 2, running
         assert running.latency_p50_ms > 0 and running.action
         moving = newest(commands, 2.0)
         assert moving and any(m.linear_x != 0 or m.angular_z != 0 for m in moving)

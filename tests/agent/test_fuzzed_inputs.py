@@ -18,6 +18,9 @@ from firmware_bridge.bus.node import Node
 from firmware_bridge.bus.topics import Topic
 
 INPUTS = [Topic.CAMERA_COLOR, Topic.BASE_SENSORS, Topic.SAFETY_ESTOP]
+#: Read only with a colour frame (each takes the depth of its stamp): its rejections are logged
+#: once good colour frames come.
+DEPTH = Topic.CAMERA_DEPTH
 
 
 @pytest.mark.timeout(300)
@@ -27,8 +30,8 @@ def test_bad_inputs_never_make_the_agent_move_or_fall_over(spawn, profile, small
         status = node.subscribe(Topic.AGENT_STATUS, capacity=100)
         agent = spawn("agent", "--checkpoint", str(small_checkpoint), ease=True)
         agent.wait_ready(150)
-        putter = RawPutter(node, INPUTS)
-        put_bad_payloads(putter, INPUTS, examples=6, min_size=20, max_size=50, pause_s=0.01)
+        putter = RawPutter(node, [*INPUTS, DEPTH])
+        put_bad_payloads(putter, [*INPUTS, DEPTH], examples=6, min_size=20, max_size=50, pause_s=0.01)
         time.sleep(1.5)
         assert agent.process.poll() is None, agent.stderr_text()[-3000:]
         received = [i.message for i in iter(lambda: commands.recv(0), None)]
@@ -47,10 +50,19 @@ def test_bad_inputs_never_make_the_agent_move_or_fall_over(spawn, profile, small
         for _ in range(30):
             camera.publish(frame)
             time.sleep(1 / 30)
+        reports = []
+
         def processed() -> bool:
-            return any(i.message.frames_processed > 0 for i in iter(lambda: status.recv(0.2), None))
+            reports.extend(i.message for i in iter(lambda: status.recv(0.2), None))
+            return any(report.frames_processed > 0 for report in reports)
 
         assert wait_for(processed, 10), agent.stderr_text()[-2000:]
+        # Those frames came without depth (the bad depth payloads were no depth): each went on
+        # with the image alone, counted; the bad payloads were logged, naming their topic.
+        last = reports[-1]
+        assert last.interventions["frames_without_depth"] == last.frames_processed, last
+        assert wait_for(lambda: DEPTH.value in agent.stderr_text(), 5), agent.stderr_text()[-2000:]
+        assert "Traceback" not in agent.stderr_text()
 
 
 def _frame_in(encoding: str, width: int, height: int, *, padding: int = 0) -> RawImage:

@@ -85,8 +85,8 @@ def test_the_floor_and_the_empty_view_are_no_person() -> None:
 
 
 def test_the_memory_refuses_another_distance_widens_and_is_forgotten() -> None:
-    memory = TargetDepth(DepthConfig(tolerance_m=0.6, speed_mps=1.5, forget_after_s=1.0, confirm_after=1),
-                         dt=0.1)
+    memory = TargetDepth(DepthConfig(mode="refuse", tolerance_m=0.6, speed_mps=1.5, forget_after_s=1.0,
+                                     confirm_after=1), dt=0.1)
     memory.see(depth_with({(7, 5): 2.5, (7, 9): 1.2}), CELLS, CELLS)
     assert not memory.refuses((7, 9))  # nothing remembered yet: nothing refused
     memory.frame_ended((7, 5))
@@ -110,12 +110,24 @@ def test_the_memory_refuses_another_distance_widens_and_is_forgotten() -> None:
 def test_the_memory_judges_only_once_it_has_taken_enough_measurements() -> None:
     """A track's first focus is often on a wall: until `confirm_after` measurements the
     remembered distance refuses nothing."""
-    memory = TargetDepth(DepthConfig(confirm_after=3))
+    memory = TargetDepth(DepthConfig(mode="refuse", confirm_after=3))
     memory.see(depth_with({(7, 5): 2.5}), CELLS, CELLS)
     for taken in range(3):
         assert not memory.refuses((7, 9)), taken  # the wall, 5 m
         memory.frame_ended((7, 5))
     assert memory.refuses((7, 9))
+
+
+def test_the_default_mode_learns_the_distance_and_refuses_nothing() -> None:
+    """Mode "steer" (the shipped focus steering's): the remembered distance steers the PID, but
+    no focus is judged by it, however far from it."""
+    memory = TargetDepth(DepthConfig(confirm_after=1))
+    memory.see(depth_with({(7, 5): 2.5, (7, 9): 1.2}), CELLS, CELLS)
+    for _ in range(3):
+        memory.frame_ended((7, 5))
+    assert memory.distance == pytest.approx(2.5, rel=0.02)
+    assert memory.at_target() is not None and not memory.at_target()[7, 9]  # it could tell...
+    assert not memory.refuses((7, 9)) and not memory.refuses((0, 0)) and memory.refused == 0  # ...and does not
 
 
 def test_a_nearer_passer_by_drags_a_plain_track_but_not_one_judged_by_depth() -> None:
@@ -152,14 +164,24 @@ def test_a_nearer_passer_by_drags_a_plain_track_but_not_one_judged_by_depth() ->
 
 def test_the_option_is_named_in_the_records_identity() -> None:
     assert "depth" not in ControllerConfig().focus_measurement
-    assert ControllerConfig(depth=DepthConfig()).focus_measurement.endswith("/depth/refuse/0.6")
+    assert ControllerConfig(depth=DepthConfig()).focus_measurement.endswith("/depth/steer")
+    assert ControllerConfig(depth=DepthConfig(mode="refuse")).focus_measurement.endswith("/depth/refuse/0.6")
     assert ControllerConfig(depth=DepthConfig(mode="prefer", steer=False)).focus_measurement.endswith(
         "/depth/prefer/0.6/nosteer")
+    # Any other field off its default is named too: records differing in it are not the same.
+    assert DepthConfig(percentile=10.0, reach_cells=0).identity == "depth/steer/percentile=10/reach_cells=0"
+    # The focus steering as shipped has the depth (in its default mode); the learned policy not.
+    shipped = ControllerConfig.focus_steering()
+    assert shipped.steer == "focus" and shipped.depth == DepthConfig()
+    assert ControllerConfig.focus_steering(depth=None).depth is None
 
 
 def test_in_the_twin_the_controller_reads_the_persons_distance_from_the_depth() -> None:
     model = checkpoint.load(checkpoint_of("ease_focus_pid"), threads=1, backend="onnxruntime")
-    controller = EaseController(model, ControllerConfig(steer="focus", depth=DepthConfig()))
+    # Mode "refuse": in this scene the shipped mode "steer" reads the person's 2.4 m until the last
+    # frames, when its track takes a focus on the wall behind at 3.6 m and learns that (a weakness
+    # of mode "steer", docs/control.md); the refusing memory keeps the person's distance.
+    controller = EaseController(model, ControllerConfig(steer="focus", depth=DepthConfig(mode="refuse")))
     policy = ControllerPolicy("depth", controller)
     assert policy.needs_depth
     trace = run_episodes(policy, "room", [3], max_steps=90, target_bearing=0.35, target_actions=("stop",))[0]

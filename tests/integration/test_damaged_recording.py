@@ -114,7 +114,8 @@ def session(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[ChunkF
     path = tmp_path_factory.mktemp("session") / "good.mcap"
     write_session(path)
     chunks = chunks_of(path)
-    assert len(chunks) >= 10 and sum(len(c.messages) for c in chunks) == FRAMES * 17
+    # Each frame: the camera frame and one sample of every other topic.
+    assert len(chunks) >= 10 and sum(len(c.messages) for c in chunks) == FRAMES * len(Topic)
     return path, chunks
 
 

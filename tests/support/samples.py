@@ -43,6 +43,16 @@ def gradient_image(height: int = 48, width: int = 64) -> np.ndarray:
     return image.astype(np.uint8)
 
 
+def depth_ramp(height: int = 48, width: int = 64) -> np.ndarray:
+    """Depths in metres that differ in every pixel (0.5 m + 1 mm a column + 7 cm a row), with no
+    reading (0) in the top-left corner."""
+    rows = np.arange(height, dtype=np.float32)[:, None]
+    cols = np.arange(width, dtype=np.float32)[None, :]
+    depth = 0.5 + 0.001 * cols + 0.07 * rows
+    depth[:2, :2] = 0.0
+    return depth
+
+
 def jpeg_bytes(image: np.ndarray) -> bytes:
     ok, encoded = cv2.imencode(".jpg", image[:, :, ::-1])
     assert ok
@@ -55,6 +65,8 @@ def sample_messages() -> dict[Topic, Message]:
     return {
         Topic.CAMERA_COLOR: RawImage.from_array(pattern, header=header),
         Topic.CAMERA_COLOR_JPEG: CompressedImage(header=header, data=jpeg_bytes(pattern)),
+        # Distances from 0.5 m rising across the rows and columns, a hole (no reading) in a corner.
+        Topic.CAMERA_DEPTH: RawImage.from_depth(depth_ramp(*pattern.shape[:2]), header=header),
         Topic.CAMERA_STATUS: DriverStatus(header=header, driver="camera", state=DriverState.RUNNING,
                                           rate_hz=29.8, counters={"reconnects": 0}),
         Topic.ARM_STATUS: DriverStatus(header=header, driver="arm", state=DriverState.DEGRADED,

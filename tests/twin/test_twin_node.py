@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 
+import numpy as np
 import pytest
 from waiting import collect, publish_for, wait_for
 
@@ -156,3 +157,36 @@ def test_device_mode_lets_the_real_drivers_move_the_simulated_robot(spawn, start
             return dict(zip(item.message.names, item.message.positions, strict=True))["pan"]
 
         assert wait_for(lambda: abs(pan() - 0.5) < 0.05, 15)  # the simulated head turned
+
+
+def test_each_frame_comes_with_its_depth_under_the_same_header(spawn, profile) -> None:
+    """The depth (16UC1 mm, as the D435 aligns it) of every colour frame, published before it with
+    its stamp and seq, reading the person at the distance the twin's truth says."""
+    spawn("twin", "--lockstep", "--duration", "60", ease=True)
+    with Node("agent_stand_in", profile=profile) as node:
+        frames = node.subscribe(Topic.CAMERA_COLOR, capacity=64)
+        depths = node.subscribe(Topic.CAMERA_DEPTH, capacity=64)
+        truths = node.subscribe(Topic.SIM_GROUND_TRUTH, capacity=64)
+        commands = node.publisher(Topic.BASE_CMD_VEL)
+        assert frames.recv(timeout=60) is not None
+        for _ in range(5):
+            commands.publish(VelocityCommand(linear_x=0.0, angular_z=0.0))
+            frame = frames.recv(timeout=10)
+            assert frame is not None
+            depth = depths.recv(timeout=0)  # already there: it was published first
+            while depth is not None and depth.message.header.seq < frame.message.header.seq:
+                depth = depths.recv(timeout=0)  # the first frame's, taken before the loop
+            assert depth is not None and depth.message.header == frame.message.header
+            truth = truths.recv(timeout=10)
+            while truth is not None and truth.message.frame_seq < frame.message.header.seq:
+                truth = truths.recv(timeout=10)
+        metres = depth.message.depth_metres()
+        assert depth.message.encoding == "16UC1"
+        assert metres.shape == (frame.message.height, frame.message.width)
+        assert truth is not None and truth.message.target_box is not None
+        left, top, right, bottom = (int(v) for v in truth.message.target_box)
+        person = metres[top:bottom, left:right]
+        # The person's nearest readings: their front, within half a metre of their distance (what
+        # is nearer than the D435's 0.1 m is no reading: a plate of the robot's own, in the twin).
+        readings = person[person > 0.1]
+        assert abs(float(np.percentile(readings, 5)) - truth.message.target_distance) < 0.5

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from samples import gradient_image, sample_messages, without_header
+from samples import depth_ramp, gradient_image, sample_messages, without_header
 
 from firmware_bridge.bus import topics
 from firmware_bridge.bus.errors import InvalidMessageError
@@ -270,7 +270,7 @@ def test_header_is_part_of_equality() -> None:
     assert without_header(message) != message
 
 
-@pytest.mark.parametrize("topic", [Topic.CAMERA_COLOR, Topic.CAMERA_COLOR_JPEG], ids=str)
+@pytest.mark.parametrize("topic", [Topic.CAMERA_COLOR, Topic.CAMERA_COLOR_JPEG, Topic.CAMERA_DEPTH], ids=str)
 @pytest.mark.parametrize("stamp_ns", [0, 1, 999_999_999, 1_700_000_000_123_456_789])
 def test_hand_written_image_encoding_matches_protobufs_own(topic: Topic, stamp_ns: int) -> None:
     from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage as PbCompressed
@@ -326,3 +326,24 @@ def test_the_fast_validator_and_jsonschema_agree_on_damaged_documents(topic: Top
         document = _replace_somewhere(document, data)
     slow = next(message_type._validator().iter_errors(document), None) is None
     assert message_type._fast_validator().is_valid(document) == slow
+
+
+def test_a_depth_image_keeps_millimetres_and_marks_what_has_no_reading() -> None:
+    """The D435's convention: 16UC1 millimetres, 0 for no reading; round trip within half a mm."""
+    depth = depth_ramp()
+    depth[5, 5], depth[6, 6], depth[7, 7], depth[8, 8] = np.nan, -1.0, np.inf, 70.0
+    message = RawImage.from_depth(depth, header=Header(stamp_ns=5, seq=1))
+    assert message.encoding == "16UC1" and (message.width, message.height) == (64, 48)
+    back = RawImage.decode(message.encode()).depth_metres()
+    assert back.dtype == np.float32 and back.shape == depth.shape
+    assert back[5, 5] == back[6, 6] == back[7, 7] == 0.0 and back[0, 0] == 0.0  # no reading
+    assert back[8, 8] == pytest.approx(65.535)  # beyond what 16 bits of millimetres hold
+    valid = np.ones_like(depth, dtype=bool)
+    valid[:2, :2] = valid[5, 5] = valid[6, 6] = valid[7, 7] = valid[8, 8] = False
+    assert np.abs(back[valid] - depth[valid]).max() <= 0.0005 + 1e-6
+    metres = RawImage.from_array(np.full((2, 3), 1.25, dtype="<f4"), encoding="32FC1").depth_metres()
+    assert metres.tolist() == [[1.25] * 3] * 2
+    with pytest.raises(ValueError, match="not a depth encoding"):
+        SAMPLES[Topic.CAMERA_COLOR].depth_metres()
+    with pytest.raises(ValueError, match="H x W"):
+        RawImage.from_depth(np.ones((2, 2, 1), dtype=np.float32))

@@ -40,6 +40,9 @@ RAW_ENCODINGS: dict[str, tuple[int, np.dtype, int]] = {
     "32FC1": (4, np.dtype("<f4"), 1),
 }
 COMPRESSED_FORMATS = {"jpeg": b"\xff\xd8\xff", "png": b"\x89PNG\r\n\x1a\n"}
+#: Metres per unit of each depth encoding: the D435 (and ROS) give 16UC1 in millimetres, 0 where
+#: the camera has no reading; 32FC1 is in metres.
+DEPTH_UNITS_M = {"16UC1": 0.001, "32FC1": 1.0}
 
 
 def _varint(value: int) -> bytes:
@@ -195,6 +198,26 @@ class RawImage(ProtobufImage):
         height, width = array.shape[:2]
         return cls(width=width, height=height, encoding=encoding,
                    data=np.ascontiguousarray(array).tobytes(), **kwargs)  # type: ignore[arg-type]
+
+    @classmethod
+    def from_depth(cls, metres: np.ndarray, **kwargs: object) -> RawImage:
+        """A depth image (16UC1 millimetres, as the D435 streams it) from H x W distances in
+        metres along the optical axis: beyond 65.535 m reads as that, and what is not finite or
+        not positive as 0, the camera's "no reading"."""
+        if metres.ndim != 2:
+            raise ValueError(f"a depth image is H x W, got shape {metres.shape}")
+        with np.errstate(invalid="ignore"):
+            millimetres = np.where(np.isfinite(metres) & (metres > 0), np.round(metres * 1000.0), 0.0)
+        return cls.from_array(np.clip(millimetres, 0, 65535).astype("<u2"), encoding="16UC1", **kwargs)
+
+    def depth_metres(self) -> np.ndarray:
+        """A depth image's distances in metres (H x W float32; 0 where the camera had none), or
+        ValueError for an image that is not depth."""
+        unit = DEPTH_UNITS_M.get(self.encoding)
+        if unit is None:
+            raise ValueError(f"{self.encoding} is not a depth encoding; "
+                             f"expected one of {sorted(DEPTH_UNITS_M)}")
+        return self.to_array().astype(np.float32) * np.float32(unit)
 
     def to_array(self) -> np.ndarray:
         """A read-only view of the pixels as H x W (x C), without copying."""

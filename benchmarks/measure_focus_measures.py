@@ -163,13 +163,15 @@ PEAKS: dict[str, dict[str, object]] = {
 #: strongest cell at the target's distance (`depth_prefer`), the PID on the depth's distance alone
 #: with nothing refused (`depth_steer`, the default since; first measured as mode "refuse" with a
 #: tolerance no distance exceeds, which takes the same decisions), the refusal alone
-#: (`depth_gate`), or the focus at the target's distance with the PID on the row's distance
-#: (`depth_prefer_row`).
+#: (`depth_gate`), the focus at the target's distance with the PID on the row's distance
+#: (`depth_prefer_row`), or the default with a memory that learns only from measurements at the
+#: target's distance (`depth_steer_near`).
 DEPTHS: dict[str, dict[str, object]] = {
     "no_depth": {"depth": None},
     "depth": {"depth": DepthConfig(mode="refuse")},
     "depth_prefer": {"depth": DepthConfig(mode="prefer")},
     "depth_steer": {"depth": DepthConfig()},
+    "depth_steer_near": {"depth": DepthConfig(learn_only_near=True)},
     "depth_gate": {"depth": DepthConfig(mode="refuse", steer=False)},
     "depth_prefer_row": {"depth": DepthConfig(mode="prefer", steer=False)}}
 #: Every variant but the `DEPTHS` was measured before the camera's depth (the default since):

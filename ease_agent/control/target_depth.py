@@ -59,6 +59,10 @@ class DepthConfig:
     mode: Literal["steer", "refuse", "prefer"] = "steer"
     #: The focus PID keeps the distance the depth says instead of the one the focus row says.
     steer: bool = True
+    #: Once confirmed, the memory learns only from measurements at the target's distance (within
+    #: the tolerance): one on the wall behind is taken by the track (mode "steer" refuses
+    #: nothing) but does not move the distance the PID keeps. Off: it learns from every one.
+    learn_only_near: bool = False
     #: Depths at or below this (m) are no reading: the D435 gives 0 where it has none.
     min_valid_m: float = 0.1
     #: A pixel within this share of the floor's depth at its row (the level camera at
@@ -84,9 +88,10 @@ class DepthConfig:
     @property
     def identity(self) -> str:
         """What an evaluation record adds for this option ("depth/steer", "depth/refuse/0.6"):
-        the mode, the tolerance where the mode judges by it, and each other field that is not
+        the mode, the tolerance where anything is judged by it, and each other field that is not
         its default (so two records differing in any of them are not taken for the same)."""
-        tolerance = "" if self.mode == "steer" else f"/{self.tolerance_m:g}"
+        judges = self.mode != "steer" or self.learn_only_near
+        tolerance = f"/{self.tolerance_m:g}" if judges else ""
         steer = "" if self.steer else "/nosteer"
         others = "".join(f"/{f.name}={getattr(self, f.name):g}" for f in fields(self)
                          if f.name not in ("mode", "tolerance_m", "steer")
@@ -184,10 +189,14 @@ class TargetDepth:
     def at_target(self) -> np.ndarray | None:
         """Which cells are at the target's distance (a rows x cols bool grid; a cell without a
         reading counts as at it: no evidence against); None when there is nothing to judge by."""
-        if self.distances is None or self.distance is None or self.learnt < self.config.confirm_after:
+        if self.distances is None or not self._judging():
             return None
         unknown = ~np.isfinite(self.distances)
         return unknown | (np.abs(self.distances - self.distance) <= self.tolerance)
+
+    def _judging(self) -> bool:
+        """The memory holds a distance confirmed by enough measurements to judge by."""
+        return self.distance is not None and self.learnt >= self.config.confirm_after
 
     def refuses(self, cell: tuple[int, int]) -> bool:
         """A focus on `cell` is not the target's: its distance is not the remembered one (never
@@ -206,6 +215,9 @@ class TargetDepth:
         if measured_cell is not None and self.distances is not None:
             value = float(self.distances[measured_cell])
             reading = value if math.isfinite(value) else None
+        if reading is not None and self.config.learn_only_near and self._judging() \
+                and abs(reading - self.distance) > self.tolerance:  # type: ignore[operator]
+            reading = None  # not the target's distance: the memory ages instead
         if reading is None:
             self.unmeasured += 1
             if self.unmeasured * self.dt >= self.config.forget_after_s:

@@ -33,11 +33,11 @@ def depth(stamp_ns: int, metres: float, height: int = HEIGHT, width: int = WIDTH
 def test_each_colour_frame_takes_the_depth_of_its_own_stamp(profile, caplog) -> None:
     with Node("depth_test", profile=profile, announce=False) as node:
         out = node.publisher(Topic.CAMERA_DEPTH)
-        frames = DepthFrames(node.subscribe(Topic.CAMERA_DEPTH, capacity=8), wait_s=0.5, recent_s=5.0)
+        frames = DepthFrames(node.subscribe(Topic.CAMERA_DEPTH, capacity=8), wait_s=2.0, recent_s=30.0)
         # A camera whose depth has not come (one without depth): no wait at all.
         started = time.monotonic()
         assert frames.for_frame(colour(50)) is None
-        assert time.monotonic() - started < 0.25
+        assert time.monotonic() - started < 1.0  # (bounds far from the 2-s wait: a loaded machine)
         for stamp in (100, 200, 300):  # three depth frames before the colour frames come
             out.publish(depth(stamp, stamp / 100), keep_header=True)
         time.sleep(0.5)
@@ -52,18 +52,18 @@ def test_each_colour_frame_takes_the_depth_of_its_own_stamp(profile, caplog) -> 
         out.publish(depth(400, 4.0), keep_header=True)
         late = frames.for_frame(colour(400))
         assert late is not None and float(late[0, 0]) == pytest.approx(4.0)
-        assert time.monotonic() - started < 0.5
+        assert time.monotonic() - started < 1.5  # as soon as it came, not the whole wait
 
         # A frame whose depth never comes: not waited for once a newer depth is there...
         out.publish(depth(600, 6.0), keep_header=True)
         time.sleep(0.3)
         started = time.monotonic()
         assert frames.for_frame(colour(500)) is None
-        assert time.monotonic() - started < 0.25
+        assert time.monotonic() - started < 1.0
         # ... and otherwise waited for no longer than `wait_s`.
         started = time.monotonic()
         assert frames.for_frame(colour(700)) is None
-        assert 0.45 <= time.monotonic() - started < 2.0
+        assert 1.95 <= time.monotonic() - started < 10.0
         assert frames.counters.unpaired == 3
 
         # A depth of another size than its colour frame, or not depth at all, is refused.

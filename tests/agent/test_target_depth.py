@@ -126,8 +126,30 @@ def test_the_default_mode_learns_the_distance_and_refuses_nothing() -> None:
     for _ in range(3):
         memory.frame_ended((7, 5))
     assert memory.distance == pytest.approx(2.5, rel=0.02)
-    assert memory.at_target() is not None and not memory.at_target()[7, 9]  # it could tell...
-    assert not memory.refuses((7, 9)) and not memory.refuses((0, 0)) and memory.refused == 0  # ...and does not
+    assert memory.at_target() is not None and not memory.at_target()[7, 9]  # it could tell, ...
+    assert not memory.refuses((7, 9)) and not memory.refuses((0, 0)) and memory.refused == 0  # ... not
+
+
+def test_a_memory_that_learns_only_near_keeps_the_distance_through_a_focus_on_the_wall() -> None:
+    """`learn_only_near`: once confirmed, a measurement on the wall behind (5 m) neither moves
+    the remembered 2.5 m nor is refused as a focus; the memory ages instead, and learns again from
+    one at the target's distance. Without the option the wall's reading pulls the memory to it."""
+    remembered = {}
+    for near in (False, True):
+        memory = TargetDepth(DepthConfig(confirm_after=2, learn_only_near=near), dt=0.1)
+        memory.see(depth_with({(7, 5): 2.5}), CELLS, CELLS)
+        for _ in range(3):
+            memory.frame_ended((7, 5))
+        for _ in range(3):
+            assert not memory.refuses((3, 9))  # mode "steer": the focus is taken
+            memory.frame_ended((3, 9))  # the wall, 5 m
+        remembered[near] = memory.distance
+        if near:
+            assert memory.unmeasured == 3 and memory.tolerance == pytest.approx(0.6 + 1.5 * 0.3)
+            memory.frame_ended((7, 5))
+            assert memory.unmeasured == 0
+    assert remembered[True] == pytest.approx(2.5, rel=0.02)
+    assert remembered[False] > 3.5
 
 
 def test_a_nearer_passer_by_drags_a_plain_track_but_not_one_judged_by_depth() -> None:
@@ -170,6 +192,7 @@ def test_the_option_is_named_in_the_records_identity() -> None:
         "/depth/prefer/0.6/nosteer")
     # Any other field off its default is named too: records differing in it are not the same.
     assert DepthConfig(percentile=10.0, reach_cells=0).identity == "depth/steer/percentile=10/reach_cells=0"
+    assert DepthConfig(learn_only_near=True).identity == "depth/steer/0.6/learn_only_near=1"
     # The focus steering as shipped has the depth (in its default mode); the learned policy not.
     shipped = ControllerConfig.focus_steering()
     assert shipped.steer == "focus" and shipped.depth == DepthConfig()

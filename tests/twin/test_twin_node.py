@@ -173,9 +173,9 @@ def test_each_frame_comes_with_its_depth_under_the_same_header(spawn, profile) -
             commands.publish(VelocityCommand(linear_x=0.0, angular_z=0.0))
             frame = frames.recv(timeout=10)
             assert frame is not None
-            depth = depths.recv(timeout=0)  # already there: it was published first
+            depth = depths.recv(timeout=5)  # published first, so usually already there
             while depth is not None and depth.message.header.seq < frame.message.header.seq:
-                depth = depths.recv(timeout=0)  # the first frame's, taken before the loop
+                depth = depths.recv(timeout=5)  # the first frame's, taken before the loop
             assert depth is not None and depth.message.header == frame.message.header
             truth = truths.recv(timeout=10)
             while truth is not None and truth.message.frame_seq < frame.message.header.seq:

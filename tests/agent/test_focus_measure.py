@@ -58,11 +58,13 @@ def test_an_evaluation_runs_again_the_focus_episodes_of_another_measurement(tmp_
     held, so `ease eval --resume` runs it again; the learned policy's record is unchanged."""
     digest = model_identity(checkpoint_of("ease_focus_pid"))
     assert policy_model("ease") == digest and policy_model("stop") is None
-    default = ControllerConfig(steer="focus").focus_measurement
+    default = ControllerConfig.focus_steering().focus_measurement
     assert policy_model("ease_focus_pid") == f"{digest}+focus:{default}"
     raw = ControllerConfig(steer="focus", focus_measure="raw", focus_smoothing=0.0,
                            target_filter=TargetFilterConfig(restart_when_lost=False), appearance=None)
-    assert raw.focus_measurement == "raw/0" != default == "bands/0.7/restart/appearance/anchor0.5"
+    assert raw.focus_measurement == "raw/0" != default == "bands/0.7/restart/appearance/anchor0.5/depth/steer"
+    # The record from before the depth (the table's row until 2026-12-25) is another measurement.
+    assert ControllerConfig(steer="focus").focus_measurement == "bands/0.7/restart/appearance/anchor0.5"
     store = EpisodeStore(tmp_path)
     key = ("ease_focus_pid", "room", 0, 1800)
     store.add({"policy": key[0], "scenario": key[1], "seed": key[2], "frames": key[3], "checkpoint": digest})

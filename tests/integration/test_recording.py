@@ -104,6 +104,7 @@ def test_privacy_keeps_raw_frames_out_and_the_rest_in(spawn, tmp_path: Path) -> 
     assert is_finished(out)
     per_topic, metadata = read_back(out)
     assert "camera/color" not in per_topic and "camera/color_jpeg" not in per_topic
+    assert "camera/depth" not in per_topic  # a person's shape in relief is as private
     assert {"agent/keyframes", "agent/events", "base/odometry"} <= set(per_topic)
     assert metadata["privacy"] == "true" and "camera/color" not in metadata["topics"].split(",")
 

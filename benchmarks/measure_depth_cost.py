@@ -66,15 +66,11 @@ def main() -> None:
     torch.set_num_threads(1)
     frames = twin_frames(count)
     model = checkpoint.load(checkpoint_of("ease_focus_pid"), threads=1, backend="onnxruntime")
-    shipped = ControllerConfig.focus_steering()
-    controllers = {"with_depth": EaseController(model, shipped),
+    controllers = {"with_depth": EaseController(model, ControllerConfig.focus_steering()),
                    "image_alone": EaseController(model, ControllerConfig.focus_steering(depth=None))}
-    decisions: dict[str, list[float]] = {}
-    for name, controller in controllers.items():
-        with_depth = name == "with_depth"
-        decisions[name] = per_frame_ms(
-            lambda i, c=controller, d=with_depth: c.decide(frames[i][0], depth=frames[i][1] if d else None),
-            count)
+    # Both are handed the depth: a controller without `ControllerConfig.depth` never reads it.
+    decisions = {name: per_frame_ms(lambda i, c=controller: c.decide(frames[i][0], depth=frames[i][1]), count)
+                 for name, controller in controllers.items()}
     depth_spec = spec(Topic.CAMERA_DEPTH)
     header = Header(stamp_ns=1, seq=1)
     payloads = [depth_spec.encode(RawImage.from_depth(depth, header=header)) for _, depth in frames]

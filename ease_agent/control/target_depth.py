@@ -215,8 +215,8 @@ class TargetDepth:
         if measured_cell is not None and self.distances is not None:
             value = float(self.distances[measured_cell])
             reading = value if math.isfinite(value) else None
-        if reading is not None and self.config.learn_only_near and self._judging() \
-                and abs(reading - self.distance) > self.tolerance:  # type: ignore[operator]
+        if reading is not None and self.config.learn_only_near and (at := self.at_target()) is not None \
+                and not at[measured_cell]:
             reading = None  # not the target's distance: the memory ages instead
         if reading is None:
             self.unmeasured += 1

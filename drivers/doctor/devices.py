@@ -133,8 +133,11 @@ def camera(config: CameraConfig, frames: int = 10) -> list[Finding]:
         return [failed("camera", f"{config.source!r} opened but gave no frame",
                        "another process may hold the camera, or it needs more USB bandwidth (a USB 3 port)")]
     height, width = shapes[-1]
+    # Said where it is checked: the agent uses `camera/depth` where frames come with it, and this
+    # driver (OpenCV) streams colour alone, so on the robot the agent steers by the image alone.
     found = (f"{config.source!r}: {width}x{height}, {len(shapes)} frames in {elapsed:.2f} s, "
-             f"reports {reported_fps:g} fps")
+             f"reports {reported_fps:g} fps; colour only (the camera driver publishes no camera/depth: "
+             "the agent steers by the image alone)")
     if (width, height) != (config.width, config.height):
         return [Finding("camera", Verdict.WARN, found,
                         f"the camera gives {width}x{height}, not the configured "

@@ -16,6 +16,8 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
+import numpy as np
 import rerun as rr
 
 from ease_agent.review import layout
@@ -34,7 +36,7 @@ from firmware_bridge.record.mcap_file import read_messages
 
 #: The topics shown; the rest (joint states at 100 Hz, status at 1 Hz) stay in the MCAP.
 SHOWN = (Topic.SIM_GROUND_TRUTH, Topic.BASE_ODOMETRY, Topic.BASE_SENSORS, Topic.BASE_CMD_VEL,
-         Topic.CAMERA_COLOR_JPEG, Topic.CAMERA_COLOR)
+         Topic.CAMERA_COLOR_JPEG, Topic.CAMERA_COLOR, Topic.CAMERA_DEPTH)
 #: Every n-th pose on the map: 10 points a second make a smooth path at a tenth of the rows.
 MAP_EVERY = {Topic.SIM_GROUND_TRUTH: 3, Topic.BASE_ODOMETRY: 5}
 
@@ -59,9 +61,14 @@ class BusLog:
         self._box_shown = False
 
     def log(self, topic: Topic, stamp_ns: int, message: object) -> None:
+        """Log one decoded message; ValueError for a depth frame in an encoding that is not depth."""
         self.seen[topic] += 1
         layout.time_at(self.recording, stamp_ns)
-        if isinstance(message, GroundTruth):
+        if topic is Topic.CAMERA_DEPTH and isinstance(message, RawImage):
+            # Lossless: the twin's frames are 2-3 kB as PNG against 100 kB raw, so every one is kept.
+            self.recording.log(layout.CAMERA_DEPTH, rr.EncodedDepthImage(blob=depth_png(message),
+                                                                         media_type="image/png"))
+        elif isinstance(message, GroundTruth):
             self._truth(message)
         elif isinstance(message, Odometry):
             self._odometry(message)
@@ -119,6 +126,18 @@ class BusLog:
         self.recording.log(layout.MAP_ODOMETRY, rr.Points2D([[x, -y]], radii=0.02, colors=[[150, 150, 150]]))
 
 
+def depth_png(message: RawImage) -> bytes:
+    """A depth frame (`camera/depth`: 16UC1 millimetres, or 32FC1 metres) as a 16-bit PNG of
+    millimetres, 0 where the camera had no reading: the integer depth Rerun reads as millimetres.
+    ValueError for an image that is not depth."""
+    millimetres = message.to_array() if message.encoding == "16UC1" else \
+        RawImage.from_depth(message.depth_metres()).to_array()
+    encoded, png = cv2.imencode(".png", np.ascontiguousarray(millimetres))
+    if not encoded:
+        raise ValueError(f"a {message.width}x{message.height} depth frame did not encode as PNG")
+    return png.tobytes()
+
+
 def convert(mcap: Path, rrd: Path, application_id: str = layout.APPLICATION,
             recording_id: str | None = None, with_blueprint: bool = True,
             from_agent_start: bool = False) -> Conversion:
@@ -144,7 +163,11 @@ def convert(mcap: Path, rrd: Path, application_id: str = layout.APPLICATION,
             conversion.undecodable[topic.value] += 1
             continue
         stamp_ns = getattr(getattr(message, "header", None), "stamp_ns", 0) or log_ns
-        bus.log(topic, stamp_ns, message)
+        try:
+            bus.log(topic, stamp_ns, message)
+        except ValueError:  # a depth topic carrying colour: decoded, but not what the topic means
+            conversion.undecodable[topic.value] += 1
+            continue
         conversion.logged[topic.value] += 1
     if with_blueprint:
         recording.send_blueprint(layout.blueprint(), make_active=True, make_default=True)

@@ -40,6 +40,7 @@ KEYFRAME = "events/keyframe"
 
 # -- the bus recording ------------------------------------------------------------------------
 TRUE_BOX = "camera/truth_box"  # the twin's box of the target person, over the camera view
+CAMERA_DEPTH = "depth/image"  # the camera's depth (`camera/depth`), beside the colour, not over it
 MAP = "map"
 MAP_ROBOT = "map/robot"  # the twin's true pose of the robot
 MAP_TARGET = "map/target"
@@ -93,7 +94,8 @@ def blueprint(error_range: tuple[float, float] | None = None) -> rrb.Blueprint:
     """What did the agent see, where did it look, why did it decide, and what really happened.
 
     Left: the camera (or the latest keyframe) with the attention, the focus point and the true
-    box; under it the error map (one value per encoder cell) and the top-down map. Middle: L_E (on
+    box; under it the error map (one value per encoder cell), the camera's depth (where the
+    recording has it) and the top-down map. Middle: L_E (on
     `error_range`), H_t with the detected boundaries and the true action changes, the chosen
     primitive, the velocities, the target's truth. Right: the events and their keyframes."""
     trail = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
@@ -110,6 +112,7 @@ def blueprint(error_range: tuple[float, float] | None = None) -> rrb.Blueprint:
         rrb.Spatial2DView(origin=CAMERA, name="camera, attention and focus"),
         rrb.Horizontal(
             rrb.TensorView(origin=ERROR_MAP, name="error map (per encoder cell)"),
+            rrb.Spatial2DView(origin=CAMERA_DEPTH, name="camera depth"),
             rrb.Spatial2DView(origin=MAP, name="top-down map (m)", time_ranges=[trail]),
         ),
         row_shares=[3, 2],

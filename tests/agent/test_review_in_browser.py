@@ -22,7 +22,7 @@ pytestmark = [pytest.mark.integration, pytest.mark.timeout(900)]
 
 #: The default layout's views that answer what the agent saw, where it looked, why it decided and
 #: what really happened (`ease_agent.review.layout.blueprint`).
-VIEWS = ("camera, attention and focus", "error map (per encoder cell)", "top-down map (m)",
+VIEWS = ("camera, attention and focus", "error map (per encoder cell)", "camera depth", "top-down map (m)",
          "L_E (prediction error)", "H_t and boundaries", "chosen primitive",
          "velocity: sent, commanded, measured", "target (twin's truth)", "events", "keyframes")
 

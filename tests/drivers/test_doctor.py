@@ -60,6 +60,7 @@ def test_the_emulated_robot_passes(tmp_path: Path, bus_port: int) -> None:
         assert found[check]["verdict"] == "pass", found[check]
     assert "firmware 1.2.0" in found["kobuki"]["detail"] and "4b4f4255" in found["kobuki"]["detail"]
     assert "11 of 11" in found["dynamixel servos"]["detail"]
+    assert "colour only" in found["camera"]["detail"]  # the agent will steer without depth
     assert "emulated_robot" in found["bus"]["detail"]  # the emulator it started is on the bus
 
 

@@ -235,8 +235,8 @@ def test_a_recording_replays_with_its_timing_and_opens_in_rerun(spawn, bus_port,
     # top-down map, the velocities as plots (not Rerun's MCAP import of opaque messages).
     text = printed(rrd)
     assert verified(rrd)
-    for entity in (layout.CAMERA_IMAGE, layout.MAP_ROBOT, layout.MAP_TARGET, layout.ODOMETRY_LINEAR,
-                   layout.IN_VIEW):
+    for entity in (layout.CAMERA_IMAGE, layout.CAMERA_DEPTH, layout.MAP_ROBOT, layout.MAP_TARGET,
+                   layout.ODOMETRY_LINEAR, layout.IN_VIEW):
         assert entity in text, entity
     assert "message_log_time" not in text
 

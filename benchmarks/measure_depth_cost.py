@@ -2,7 +2,9 @@
 frame's depth (`ControllerConfig.focus_steering()`) against the same decision on the image alone
 (`depth=None`, the baseline, in the same run on the same frames), and the bus's part: the twin
 turning the depth into a 16UC1 message and encoding it, the agent decoding it and turning it back
-into metres. Frames from the twin's room (seed 0, 224 x 224), rendered once beforehand; one
+into metres. Also the option that finds the person's own surface in the depth
+(`DepthConfig(mode="prefer", connected=True)`, off by default) against the shipped decision.
+Frames from the twin's room (seed 0, 224 x 224), rendered once beforehand; one
 torch thread, as `ease sim`'s agent runs.
 
     .venv/bin/python benchmarks/measure_depth_cost.py [--quick] [--frames 300]
@@ -22,6 +24,7 @@ from common import figure, finish
 
 from ease_agent import checkpoint
 from ease_agent.control.controller import ControllerConfig, EaseController
+from ease_agent.control.target_depth import DepthConfig
 from ease_agent.evaluation.policies import checkpoint_of
 from firmware_bridge.bus.messages import Header, RawImage
 from firmware_bridge.bus.topics import Topic, spec
@@ -67,7 +70,9 @@ def main() -> None:
     frames = twin_frames(count)
     model = checkpoint.load(checkpoint_of("ease_focus_pid"), threads=1, backend="onnxruntime")
     controllers = {"with_depth": EaseController(model, ControllerConfig.focus_steering()),
-                   "image_alone": EaseController(model, ControllerConfig.focus_steering(depth=None))}
+                   "image_alone": EaseController(model, ControllerConfig.focus_steering(depth=None)),
+                   "surface": EaseController(model, ControllerConfig.focus_steering(
+                       depth=DepthConfig(mode="prefer", connected=True)))}
     # Both are handed the depth: a controller without `ControllerConfig.depth` never reads it.
     decisions = {name: per_frame_ms(lambda i, c=controller: c.decide(frames[i][0], depth=frames[i][1]), count)
                  for name, controller in controllers.items()}
@@ -84,6 +89,10 @@ def main() -> None:
                                     note="p50 decision with the frame's depth / on the image alone"),
         "decision_with_depth": with_depth,
         "decision_image_alone": alone,
+        "surface_ms_ratio": figure(summary(decisions["surface"])["p50_ms"], with_depth["p50_ms"], "ms", None,
+                                   higher_is_better=False,
+                                   note="p50 decision finding the track's depth surface / the shipped one"),
+        "decision_surface": summary(decisions["surface"]),
         "twin_depth_message_encode": summary(publish),
         "agent_depth_message_decode_to_metres": summary(take),
         "depth_message_bytes": len(payloads[0]),

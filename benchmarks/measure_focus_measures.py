@@ -165,7 +165,9 @@ PEAKS: dict[str, dict[str, object]] = {
 #: tolerance no distance exceeds, which takes the same decisions), the refusal alone
 #: (`depth_gate`), the focus at the target's distance with the PID on the row's distance
 #: (`depth_prefer_row`), or the default with a memory that learns only from measurements at the
-#: target's distance (`depth_steer_near`).
+#: target's distance (`depth_steer_near`), or the focus on the surface the track is on
+#: (`depth_surface`: the cells at the target's distance only those of its connected surface;
+#: `depth_surface_tight`: that surface within 0.3 m of the remembered distance, not 0.6).
 DEPTHS: dict[str, dict[str, object]] = {
     "no_depth": {"depth": None},
     "depth": {"depth": DepthConfig(mode="refuse")},
@@ -173,7 +175,9 @@ DEPTHS: dict[str, dict[str, object]] = {
     "depth_steer": {"depth": DepthConfig()},
     "depth_steer_near": {"depth": DepthConfig(learn_only_near=True)},
     "depth_gate": {"depth": DepthConfig(mode="refuse", steer=False)},
-    "depth_prefer_row": {"depth": DepthConfig(mode="prefer", steer=False)}}
+    "depth_prefer_row": {"depth": DepthConfig(mode="prefer", steer=False)},
+    "depth_surface": {"depth": DepthConfig(mode="prefer", connected=True)},
+    "depth_surface_tight": {"depth": DepthConfig(mode="prefer", connected=True, surface_tolerance_m=0.3)}}
 #: Every variant but the `DEPTHS` was measured before the camera's depth (the default since):
 #: they run without it, as they were recorded.
 BEFORE_DEPTH = {name: {"depth": None, **options}

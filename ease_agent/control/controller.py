@@ -219,7 +219,8 @@ class EaseController:
         if self.target is None:
             self.target = TargetFilter(width, height, self.config.target_filter)
         if self.depth is not None and result.cell_error is not None:
-            self.depth.see(depth, *result.cell_error.shape)
+            kept = self.target.started and not self.target.lost
+            self.depth.see(depth, *result.cell_error.shape, track=self.target.point if kept else None)
         if self.config.appearance is not None and result.cell_error is not None:
             if self.appearance is None:
                 self.appearance = AppearanceModel(*result.cell_error.shape, self.config.appearance)

@@ -20,7 +20,7 @@ from typing import Literal
 
 import cv2
 import numpy as np
-from scipy.ndimage import minimum_filter
+from scipy.ndimage import maximum_filter, minimum_filter
 
 from ease_agent.control.steering import focal_px
 from robot_core.description import D435_HEIGHT_M
@@ -63,6 +63,21 @@ class DepthConfig:
     #: the tolerance): one on the wall behind is taken by the track (mode "steer" refuses
     #: nothing) but does not move the distance the PID keeps. Off: it learns from every one.
     learn_only_near: bool = False
+    #: Which cells are at the target's distance (what modes "prefer" and "refuse" judge by):
+    #: False, every cell within the tolerance of the remembered distance; True, only those of the
+    #: surface the track is on (`depth_surfaces`: pixels joined where the depth is continuous,
+    #: within the tolerance and one `reach_cells` of the track's point), so a box or a table at
+    #: the person's distance beside them is not the target's. Without such a surface near the
+    #: track (an occlusion, a lost track) every cell at the distance is, as with False.
+    connected: bool = False
+    #: Neighbouring pixels whose depths differ by this much or more (m) lie on two surfaces: a
+    #: person's outline against the wall behind, a passer-by's against the target.
+    surface_step_m: float = 0.15
+    #: How far (m) from the remembered distance the track's surface may be (widening as
+    #: `tolerance_m` does); None: `tolerance_m`. A surface's distance is the mean of its pixels,
+    #: the person's own, so it can be judged closer than a cell's: with 0.6 m a wall half a metre
+    #: behind the person was taken for them (urban seed 13), and the memory then followed it.
+    surface_tolerance_m: float | None = None
     #: Depths at or below this (m) are no reading: the D435 gives 0 where it has none.
     min_valid_m: float = 0.1
     #: A pixel within this share of the floor's depth at its row (the level camera at
@@ -82,6 +97,11 @@ class DepthConfig:
                              f"got {self.tolerance_m}, {self.forget_after_s}, {self.speed_mps}")
         if not 0.0 < self.learning_rate <= 1.0:
             raise ValueError(f"learning_rate is in (0, 1], got {self.learning_rate}")
+        if not self.surface_step_m > 0.0:
+            raise ValueError(f"surface_step_m must be positive, got {self.surface_step_m}")
+        if self.surface_tolerance_m is not None and not self.surface_tolerance_m > 0.0:
+            raise ValueError(f"surface_tolerance_m must be positive (or None), "
+                             f"got {self.surface_tolerance_m}")
         if self.mode not in ("steer", "refuse", "prefer"):
             raise ValueError(f"mode must be 'steer', 'refuse' or 'prefer', got {self.mode!r}")
 
@@ -131,22 +151,55 @@ def cell_distances(depth: np.ndarray, rows: int, cols: int,
     distances along the optical axis: the `percentile` depth of the cell's `object_depths`,
     times the secant of its centre column's bearing (the camera is level)."""
     c = config or DepthConfig()
-    z = object_depths(depth, c)
-    height, width = z.shape
-    # Nearest-neighbour onto a whole number of pixels per cell (a no-op at 224 px and 14 cells).
+    return _cell_distances_of(object_depths(depth, c), rows, cols, c)
+
+
+def _cells_of(image: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """`image` (H x W) as rows x cols x pixels-per-cell blocks, resized nearest-neighbour onto a
+    whole number of pixels per cell first (a no-op at 224 px and 14 cells)."""
+    height, width = image.shape
     per_row, per_col = max(1, math.ceil(height / rows)), max(1, math.ceil(width / cols))
-    if z.shape != (rows * per_row, cols * per_col):
-        z = cv2.resize(z, (cols * per_col, rows * per_row), interpolation=cv2.INTER_NEAREST)
-    blocks = z.reshape(rows, per_row, cols, per_col).transpose(0, 2, 1, 3).reshape(rows, cols, -1)
+    if image.shape != (rows * per_row, cols * per_col):
+        image = cv2.resize(image, (cols * per_col, rows * per_row), interpolation=cv2.INTER_NEAREST)
+    return image.reshape(rows, per_row, cols, per_col).transpose(0, 2, 1, 3).reshape(rows, cols, -1)
+
+
+def _secant(column: np.ndarray, width: int) -> np.ndarray:
+    """The secant of a pixel column's bearing: a depth along the optical axis to a distance along
+    the floor (the camera is level)."""
+    return np.sqrt(1.0 + ((column - width / 2) / focal_px(width)) ** 2)
+
+
+def _cell_distances_of(z: np.ndarray, rows: int, cols: int, c: DepthConfig) -> tuple[np.ndarray, np.ndarray]:
+    """`cell_distances` of an image of `object_depths`."""
+    height, width = z.shape
+    blocks = _cells_of(z, rows, cols)
     counted = np.isfinite(blocks).sum(axis=-1)
     # The percentile of the object pixels alone: sorted, they come first (the rest is inf), so
     # it is an order statistic among the first `counted` (no interpolation: none are mixed).
     index = (c.percentile / 100.0 * np.maximum(counted - 1, 0)).astype(int)
     near = np.take_along_axis(np.sort(blocks, axis=-1), index[..., None], axis=-1)[..., 0]
     share = counted / blocks.shape[-1]
-    centres = (np.arange(cols) + 0.5) * width / cols
-    secant = np.sqrt(1.0 + ((centres - width / 2) / focal_px(width)) ** 2)
-    return near * secant[None, :], share
+    return near * _secant((np.arange(cols) + 0.5) * width / cols, width)[None, :], share
+
+
+def depth_surfaces(z: np.ndarray, step_m: float) -> tuple[int, np.ndarray]:
+    """The surfaces of an image of `object_depths`: how many, and each pixel's label (1 on; 0 for
+    no object, and for the pixels either side of a depth step of `step_m` or more, which part
+    two surfaces). Pixels are joined to their four neighbours: a person is one surface, apart
+    from the wall behind them and from a passer-by in front, as long as the floor between them
+    is taken out (`object_depths` does) and the depth steps at their outline."""
+    finite = np.isfinite(z)
+    with np.errstate(invalid="ignore"):  # inf - inf: not a step between two object pixels
+        across = np.abs(np.diff(z, axis=1)) >= step_m
+        down = np.abs(np.diff(z, axis=0)) >= step_m
+    stepped = np.zeros_like(finite)
+    stepped[:, :-1] |= across
+    stepped[:, 1:] |= across
+    stepped[:-1] |= down
+    stepped[1:] |= down
+    count, labels = cv2.connectedComponents((finite & ~stepped).astype(np.uint8), connectivity=4)
+    return count, labels
 
 
 class TargetDepth:
@@ -161,20 +214,63 @@ class TargetDepth:
         self.unmeasured = 0  # frames since the memory was last refreshed
         self.refused = 0  # foci refused for their distance (a count for the logs)
         self.learnt = 0  # measurements in the memory since it was last started
+        #: With `connected`: the cells of the surface the track is on this frame and its distance
+        #: (None: no such surface near the track, or nothing judged).
+        self.surface: np.ndarray | None = None
+        self.surface_distance: float | None = None
 
     def reset(self) -> None:
-        self.distances = self.share = self.distance = None
+        self.distances = self.share = self.distance = self.surface = self.surface_distance = None
         self.unmeasured = self.refused = self.learnt = 0
 
-    def see(self, depth: np.ndarray | None, rows: int, cols: int) -> None:
-        """This frame's depth (None: none came with it, and nothing is judged by depth)."""
+    def see(self, depth: np.ndarray | None, rows: int, cols: int,
+            track: tuple[float, float] | None = None) -> None:
+        """This frame's depth (None: none came with it, and nothing is judged by depth) and, for
+        `connected`, where the kept track is (pixels, x y; None: no track kept)."""
+        self.surface = self.surface_distance = None
         if depth is None:
             self.distances = self.share = None
             return
-        distances, self.share = cell_distances(depth, rows, cols, self.config)
+        z = object_depths(depth, self.config)
+        distances, self.share = _cell_distances_of(z, rows, cols, self.config)
         reach = 2 * self.config.reach_cells + 1
         self.distances = minimum_filter(distances, size=reach, mode="constant", cval=np.inf) \
             if reach > 1 else distances
+        if self.config.connected and track is not None and self._judging():
+            self._find_surface(z, rows, cols, track)
+
+    def _find_surface(self, z: np.ndarray, rows: int, cols: int, track: tuple[float, float]) -> None:
+        """The surface the track is on: of those with pixels within `reach_cells` (and a half) of
+        its point, the one with the most there among those whose distance (their mean depth at the
+        track's bearing) is within the tolerance of the remembered one; its cells are those it
+        covers and, as `distances` reach, those within `reach_cells` of them."""
+        assert self.distance is not None
+        height, width = z.shape
+        count, labels = depth_surfaces(z, self.config.surface_step_m)
+        if count < 2:
+            return
+        cell_h, cell_w = height / rows, width / cols
+        half_h, half_w = (self.config.reach_cells + 0.5) * cell_h, (self.config.reach_cells + 0.5) * cell_w
+        x, y = track
+        top, bottom = max(0, int(y - half_h)), min(height, int(math.ceil(y + half_h)))
+        left, right = max(0, int(x - half_w)), min(width, int(math.ceil(x + half_w)))
+        near = np.bincount(labels[top:bottom, left:right].ravel(), minlength=count)
+        near[0] = 0
+        if not near.any():
+            return
+        flat = labels.ravel()
+        pixels = np.bincount(flat, minlength=count)
+        depth_sum = np.bincount(flat, weights=np.where(np.isfinite(z), z, 0.0).ravel(), minlength=count)
+        distance = depth_sum / np.maximum(pixels, 1) * float(_secant(np.array(x), width))
+        fits = (near > 0) & (np.abs(distance - self.distance) <= self.surface_tolerance)
+        if not fits.any():
+            return
+        label = int(np.argmax(np.where(fits, near, -1)))
+        covered = _cells_of((labels == label).astype(np.uint8), rows, cols).any(axis=-1)
+        reach = 2 * self.config.reach_cells + 1
+        self.surface = maximum_filter(covered, size=reach, mode="constant", cval=False) \
+            if reach > 1 else covered
+        self.surface_distance = float(distance[label])
 
     def objects(self) -> np.ndarray | None:
         """Which cells hold enough of something that may be a person (not the floor, not
@@ -184,13 +280,27 @@ class TargetDepth:
     @property
     def tolerance(self) -> float:
         """How far (m) from the remembered distance a cell may be and still be the target's."""
-        return self.config.tolerance_m + self.config.speed_mps * self.unmeasured * self.dt
+        return self.config.tolerance_m + self._widening
+
+    @property
+    def _widening(self) -> float:
+        """How far (m) the target may have gone since the memory was last refreshed."""
+        return self.config.speed_mps * self.unmeasured * self.dt
+
+    @property
+    def surface_tolerance(self) -> float:
+        """How far (m) from the remembered distance the track's surface may be (`connected`)."""
+        own = self.config.surface_tolerance_m
+        return (self.config.tolerance_m if own is None else own) + self._widening
 
     def at_target(self) -> np.ndarray | None:
         """Which cells are at the target's distance (a rows x cols bool grid; a cell without a
-        reading counts as at it: no evidence against); None when there is nothing to judge by."""
+        reading counts as at it: no evidence against), with `connected` those of the track's
+        surface where one was found; None when there is nothing to judge by."""
         if self.distances is None or not self._judging():
             return None
+        if self.surface is not None:
+            return self.surface
         unknown = ~np.isfinite(self.distances)
         return unknown | (np.abs(self.distances - self.distance) <= self.tolerance)
 
@@ -212,7 +322,9 @@ class TargetDepth:
         """The frame's track took a measurement at `measured_cell` (None: it took none): learn the
         target's distance there, or let the memory age and, after `forget_after_s`, drop it."""
         reading = None
-        if measured_cell is not None and self.distances is not None:
+        if measured_cell is not None and self.surface is not None and self.surface[measured_cell]:
+            reading = self.surface_distance  # the surface's own, not the nearest thing beside it
+        elif measured_cell is not None and self.distances is not None:
             value = float(self.distances[measured_cell])
             reading = value if math.isfinite(value) else None
         if reading is not None and self.config.learn_only_near and (at := self.at_target()) is not None \

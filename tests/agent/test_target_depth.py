@@ -21,6 +21,7 @@ from ease_agent.control.target_depth import (
     DepthConfig,
     TargetDepth,
     cell_distances,
+    depth_surfaces,
     floor_depth,
     object_depths,
 )
@@ -152,6 +153,101 @@ def test_a_memory_that_learns_only_near_keeps_the_distance_through_a_focus_on_th
     assert remembered[False] > 3.5
 
 
+def scene_with_a_box_beside_the_person() -> np.ndarray:
+    """A wall 5 m away; a person 2.5 m away in columns 4-5, rows 3-8; a box at the same 2.5 m in
+    columns 9-10, rows 6-8, apart from the person by the wall's cells between; a passer-by at
+    1.2 m in column 6, rows 4-8, against the person's right side. (Rows above the one where the
+    floor is 2.5 m away: there `object_depths` takes what is at the floor's depth for floor.)"""
+    depth = np.full((SIZE, SIZE), 5.0, np.float32)
+    depth[3 * CELL:9 * CELL, 4 * CELL:6 * CELL] = 2.5
+    depth[6 * CELL:9 * CELL, 9 * CELL:11 * CELL] = 2.5
+    depth[4 * CELL:9 * CELL, 6 * CELL:7 * CELL] = 1.2
+    return depth
+
+
+def test_depth_surfaces_part_what_a_step_in_depth_parts() -> None:
+    depth = scene_with_a_box_beside_the_person()
+    count, labels = depth_surfaces(object_depths(depth), step_m=0.15)
+    person, box, passer, wall = (labels[7 * CELL, 4 * CELL + 8], labels[8 * CELL, 9 * CELL + 8],
+                                 labels[7 * CELL, 6 * CELL + 8], labels[CELL, CELL])
+    # Four surfaces (the wall itself in parts: the floor's row at 5 m, taken out, crosses it).
+    assert len({person, box, passer, wall, 0}) == 5 and count > max(person, box, passer, wall)
+    # The outlines are the steps: the person's right edge against the passer-by, and the box's.
+    assert labels[7 * CELL, 6 * CELL - 1] == 0 and labels[7 * CELL, 6 * CELL] == 0
+    assert labels[8 * CELL, 9 * CELL] == 0
+    # Four-connected: the person's pixels are one surface from head to feet.
+    assert (labels[3 * CELL + 1:9 * CELL - 1, 4 * CELL + 1:6 * CELL - 1] == person).all()
+    # A gentle slope (1 cm a pixel, a wall seen at an angle) stays one surface.
+    # (Above the horizon, where no floor is taken out; below it nothing, the far plane.)
+    slope = np.broadcast_to(np.linspace(2.0, 4.24, SIZE, dtype=np.float32)[None, :], (SIZE, SIZE)).copy()
+    slope[SIZE // 2:] = 30.0
+    assert depth_surfaces(object_depths(slope), step_m=0.15)[0] == 2
+
+
+def test_a_connected_memory_takes_only_the_surface_the_track_is_on() -> None:
+    """`connected`: once confirmed, the cells at the target's distance are the person's surface
+    (and one cell about it), not the box standing as far off beside them; the memory learns the
+    surface's distance; a box erring more does not take the focus; without a track, or with the
+    track's surface hidden, every cell at the distance is the target's, as without the option."""
+    depth = scene_with_a_box_beside_the_person()
+    person_point = (4 * CELL + 4.0, 7 * CELL + 8.0)  # the track on the person's left column
+    by_distance = TargetDepth(DepthConfig(mode="prefer", confirm_after=1))
+    memory = TargetDepth(DepthConfig(mode="prefer", connected=True, confirm_after=1))
+    for taken in (by_distance, memory):
+        taken.see(depth, CELLS, CELLS, track=person_point)
+        assert taken.surface is None  # not yet judging: nothing looked for
+        taken.frame_ended((7, 4))
+        taken.see(depth, CELLS, CELLS, track=person_point)
+    assert by_distance.at_target()[8, 10] and by_distance.surface is None  # the box counts, ...
+    at = memory.at_target()
+    assert at is not None and not at[8, 10] and not at[0, 12]  # ... not on the person's surface
+    assert at[3:9, 4:6].all() and at[7, 3] and not at[7, 1]  # the person and a cell about them
+    assert memory.surface_distance == pytest.approx(2.5 * math.sqrt(1 + ((person_point[0] - SIZE / 2)
+                                                                        / focal_px(SIZE)) ** 2), rel=1e-3)
+    error = torch.full((CELLS, CELLS), 0.2)
+    error[8, 10], error[7, 4] = 3.0, 1.0  # the box errs more than the person
+    assert focus_within(error, by_distance.at_target(), SIZE, SIZE, DEFAULT_TAU).cell == (8, 10)
+    assert focus_within(error, at, SIZE, SIZE, DEFAULT_TAU).cell == (7, 4)
+    before = memory.distance
+    memory.frame_ended((7, 4))  # learnt from the surface's reading, not the cells' nearest
+    assert memory.distance == pytest.approx(0.7 * before + 0.3 * memory.surface_distance, rel=1e-6)
+    # The passer-by covers the track's point: no surface at the target's distance is near it.
+    memory.see(depth, CELLS, CELLS, track=(6 * CELL + 8.0, 7 * CELL + 8.0))
+    hidden = depth.copy()
+    hidden[3 * CELL:9 * CELL, 3 * CELL:8 * CELL] = 1.2
+    memory.see(hidden, CELLS, CELLS, track=person_point)
+    assert memory.surface is None and memory.at_target()[8, 10]  # every cell at the distance
+    memory.see(depth, CELLS, CELLS, track=None)
+    assert memory.surface is None and memory.at_target()[8, 10]
+    with pytest.raises(ValueError):
+        DepthConfig(surface_step_m=0.0)
+
+
+def test_the_tracks_surface_is_judged_within_its_own_tolerance() -> None:
+    """`surface_tolerance_m`: a surface 0.45 m beyond the remembered distance (a wall behind the
+    person) is the track's within the cells' 0.6 m, not within 0.3 m; then every cell at the
+    distance is, as when no surface is near."""
+    depth = scene_with_a_box_beside_the_person()
+    farther = depth.copy()
+    farther[3 * CELL:9 * CELL, 4 * CELL:6 * CELL] = 2.95
+    found = {}
+    for tolerance in (None, 0.3):
+        memory = TargetDepth(DepthConfig(mode="prefer", connected=True, confirm_after=1,
+                                         surface_tolerance_m=tolerance))
+        memory.see(depth, CELLS, CELLS, track=(72.0, 120.0))
+        memory.frame_ended((7, 4))
+        memory.see(farther, CELLS, CELLS, track=(72.0, 120.0))
+        found[tolerance] = memory.surface is not None
+        if tolerance is not None:
+            assert memory.surface_tolerance == pytest.approx(0.3)
+            assert memory.at_target()[8, 10]  # no surface: the cells at the distance, the box's too
+    assert found == {None: True, 0.3: False}
+    assert DepthConfig(mode="prefer", connected=True, surface_tolerance_m=0.3).identity == \
+        "depth/prefer/0.6/connected=1/surface_tolerance_m=0.3"
+    with pytest.raises(ValueError):
+        DepthConfig(surface_tolerance_m=0.0)
+
+
 def test_a_nearer_passer_by_drags_a_plain_track_but_not_one_judged_by_depth() -> None:
     """A target standing 2.5 m away in column 5, tracked for 10 frames; then a passer-by at
     1.2 m, erring more, walks in from the right along the same row, a cell every 3 frames, to
@@ -193,6 +289,7 @@ def test_the_option_is_named_in_the_records_identity() -> None:
     # Any other field off its default is named too: records differing in it are not the same.
     assert DepthConfig(percentile=10.0, reach_cells=0).identity == "depth/steer/percentile=10/reach_cells=0"
     assert DepthConfig(learn_only_near=True).identity == "depth/steer/0.6/learn_only_near=1"
+    assert DepthConfig(mode="prefer", connected=True).identity == "depth/prefer/0.6/connected=1"
     # The focus steering as shipped has the depth (in its default mode); the learned policy not.
     shipped = ControllerConfig.focus_steering()
     assert shipped.steer == "focus" and shipped.depth == DepthConfig()

@@ -124,7 +124,7 @@ def within_gate(error: torch.Tensor, target: TargetFilter, width: int, height: i
     view where many cells err as much does not make a measurement of it. Among the gate's cells
     the focus is the one of the highest alpha, less `prior_weight` times half its squared
     Mahalanobis distance from the track's prediction (its log motion prior)."""
-    if not target.started or target.lost:
+    if not target.kept:
         return None
     rows, cols = error.shape
     distances = target.predicted_distances(_cell_centres(rows, cols, width, height))
@@ -219,8 +219,8 @@ class EaseController:
         if self.target is None:
             self.target = TargetFilter(width, height, self.config.target_filter)
         if self.depth is not None and result.cell_error is not None:
-            kept = self.target.started and not self.target.lost
-            self.depth.see(depth, *result.cell_error.shape, track=self.target.point if kept else None)
+            self.depth.see(depth, *result.cell_error.shape,
+                           track=self.target.point if self.target.kept else None)
         if self.config.appearance is not None and result.cell_error is not None:
             if self.appearance is None:
                 self.appearance = AppearanceModel(*result.cell_error.shape, self.config.appearance)

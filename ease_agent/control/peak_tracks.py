@@ -124,7 +124,7 @@ class PeakTracks:
         Updates the other tracks with theirs, starts one on each peak left over and drops the
         lost ones."""
         peaks = peaks_of(error, self.width, self.height, tau, self.config)
-        kept = target.started and not target.lost
+        kept = target.kept  # before the updates below
         tracks = ([target] if kept else []) + self.others
         owner = self._assigned(tracks, peaks)  # peak index -> track index
         mine: int | None = None

@@ -233,11 +233,16 @@ class TargetDepth:
             return
         z = object_depths(depth, self.config)
         distances, self.share = _cell_distances_of(z, rows, cols, self.config)
-        reach = 2 * self.config.reach_cells + 1
-        self.distances = minimum_filter(distances, size=reach, mode="constant", cval=np.inf) \
-            if reach > 1 else distances
+        self.distances = self._over_reach(minimum_filter, distances, np.inf)
         if self.config.connected and track is not None and self._judging():
             self._find_surface(z, rows, cols, track)
+
+    def _over_reach(self, spread, grid: np.ndarray, outside: object) -> np.ndarray:
+        """`grid` taken over each cell's `reach_cells` neighbourhood by `spread` (scipy's
+        minimum or maximum filter; `outside` beyond the edges): the error map's peak is often
+        beside the person, so a cell stands for what is within reach of it."""
+        reach = 2 * self.config.reach_cells + 1
+        return spread(grid, size=reach, mode="constant", cval=outside) if reach > 1 else grid
 
     def _find_surface(self, z: np.ndarray, rows: int, cols: int, track: tuple[float, float]) -> None:
         """The surface the track is on: of those with pixels within `reach_cells` (and a half) of
@@ -267,9 +272,7 @@ class TargetDepth:
             return
         label = int(np.argmax(np.where(fits, near, -1)))
         covered = _cells_of((labels == label).astype(np.uint8), rows, cols).any(axis=-1)
-        reach = 2 * self.config.reach_cells + 1
-        self.surface = maximum_filter(covered, size=reach, mode="constant", cval=False) \
-            if reach > 1 else covered
+        self.surface = self._over_reach(maximum_filter, covered, False)
         self.surface_distance = float(distance[label])
 
     def objects(self) -> np.ndarray | None:

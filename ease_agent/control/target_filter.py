@@ -238,6 +238,11 @@ class TargetFilter:
     def lost(self) -> bool:
         return self.started and self.missed >= self.config.lost_after
 
+    @property
+    def kept(self) -> bool:
+        """The track has started and is not lost: its point is where the target is held to be."""
+        return self.started and not self.lost
+
     def reset(self) -> None:
         self.kf, self.started, self.missed, self.rejected = self._new_filter(), False, 0, 0
         self.takeovers, self.restarts, self._candidate = 0, 0, None
